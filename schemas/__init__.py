@@ -4,7 +4,7 @@ from schemas.base import Array, Header, Message
 from schemas.camera import Image
 from schemas.events import EpisodeEvent, Health, StreamStats
 from schemas.policy import ActionChunk, PolicyObservation
-from schemas.pose import GripperWidth, Pose, PoseQuality
+from schemas.pose import GripperWidth, Pose, PoseQuality, PoseReply, PoseRequest
 from schemas.registry import SchemaError, all_schemas, lookup
 from schemas.rig import RigCalibration, Transform
 from schemas.robot import RobotCommand, RobotState
@@ -26,6 +26,8 @@ __all__ = [
     "PolicyObservation",
     "Pose",
     "PoseQuality",
+    "PoseReply",
+    "PoseRequest",
     "RigCalibration",
     "RobotCommand",
     "RobotState",
