@@ -1,12 +1,17 @@
-"""Entry point: scans and IMU from the LiDAR service in, poses (LiDAR, camera, TCP) and map snippets out."""
+"""Entry point: scans and IMU from the LiDAR service in, poses (LiDAR, camera, TCP) and map snippets out.
+
+Queryable `cmd/pose_at` (PoseRequest → PoseReply): the pose of a rig frame at any stamp of the last
+`pose_history_s`, e.g. at an image's exposure time, or a clear "not yet" / "too old".
+"""
 
 from __future__ import annotations
 
 import time
 
-from schemas import Imu, PointCloud, Pose
+from schemas import Imu, PointCloud, Pose, PoseRequest
 from services.lio.config import LioConfig
 from services.lio.live import LiveLio
+from umi3d.runtime import keys
 from umi3d.runtime.service import Input, Node, Ports, run_service
 
 PORTS = Ports(
@@ -21,6 +26,9 @@ def run(node: Node[LioConfig]) -> None:
     pubs = {name: node.output(name) for name in PORTS.outputs}
     health = node.health
     health.watch_queue("pending_scans", lambda: len(live.pending))
+    node.bus.queryable(
+        keys.command(node.config.rig, node.id, "pose_at"), PoseRequest, live.pose_reply, name="pose_at"
+    )
     for port, msg in node.receive():
         if port == "imu":
             if not live.add_imu(msg.stamp_ns, msg.gyro, msg.acc):

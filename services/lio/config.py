@@ -14,3 +14,6 @@ class LioConfig(ServiceConfig):
     max_lag_ms: float = Field(250.0, gt=0, description="a scan older than this when processed: lagging")
     imu_wait_ms: float = Field(200.0, ge=0, description="process a scan without full IMU cover after this")
     map_every: int = Field(1, ge=1, description="publish a map snippet every N scans")
+    pose_history_s: float = Field(
+        30.0, gt=0, le=600, description="how far back poses can be asked for (cmd/pose_at); memory bound"
+    )

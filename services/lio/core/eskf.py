@@ -12,7 +12,7 @@ state's own and enters through P (the pose-inflated point covariance is used onl
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -32,6 +32,8 @@ class UpdateResult:
     iterations: int
     points_world: np.ndarray
     residual: np.ndarray  # of the matched points, at the last linearisation
+    # World directions (3×k) the LiDAR left unobservable; k = 0 unless degenerate.
+    weak: np.ndarray = field(default_factory=lambda: np.zeros((3, 0)))
 
 
 def _jacobian_inv(dx: np.ndarray) -> np.ndarray:
@@ -94,6 +96,7 @@ def iterated_update(
     cols = np.r_[0:6, 18:24] if n_h == 12 else np.arange(6)
     P_inv = np.linalg.inv(P_prior)
     x = x_prior
+    weak = np.zeros((3, 0))
     converged = 0
     iterations, rematch = 0, True
     for _ in range(params.max_iterations):
@@ -120,6 +123,8 @@ def iterated_update(
         HtW = H.T * w
         A = HtW @ H
         b = HtW @ r
+        if params.project_degenerate:
+            weak = unobservable_translation(match, w, params.degenerate_min_eig, params.remap_max_ratio)
         dx = x.boxminus(x_prior, dim)
         Jinv = _jacobian_inv(dx)
         info = Jinv.T @ P_inv @ Jinv
@@ -127,10 +132,8 @@ def iterated_update(
         rhs = -Jinv.T @ (P_inv @ dx)
         rhs[cols] -= b
         step = np.linalg.solve(info, rhs)
-        if params.project_degenerate:
-            weak = unobservable_translation(match, w, params.degenerate_min_eig, params.remap_max_ratio)
-            if weak.shape[1]:
-                step = _remap_step(step, weak, x.R)
+        if weak.shape[1]:
+            step = _remap_step(step, weak, x.R)
         x = x.boxplus(step)
         small = (
             np.degrees(np.linalg.norm(step[0:3])) < params.converge_rot_deg
@@ -149,4 +152,4 @@ def iterated_update(
         elif iterations == params.max_iterations - 1:
             rematch = True
     P = np.linalg.inv(info)
-    return UpdateResult(x, 0.5 * (P + P.T), match, A[:6, :6], iterations, p_world, r)
+    return UpdateResult(x, 0.5 * (P + P.T), match, A[:6, :6], iterations, p_world, r, weak)

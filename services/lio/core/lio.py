@@ -27,6 +27,7 @@ from services.lio.core.quality import assess
 from services.lio.core.state import BA, BG, DIM, DIM_EXT, EXT_POS, EXT_ROT, GRAV, POS, ROT, VEL, State
 from services.lio.core.trajectory import Trajectory
 from services.lio.core.voxel_map import VoxelMap
+from services.lio.core.zupt import PoseHistory, imu_still, zero_velocity_update
 from umi3d.geometry import so3
 
 
@@ -42,23 +43,54 @@ class Estimate:
     points_world: np.ndarray
 
 
-def initial_covariance(dim: int) -> np.ndarray:
+def initial_covariance(
+    dim: int, R_world_imu: np.ndarray | None = None, acc_bias_var: float = 1e-3
+) -> np.ndarray:
     """P0 at the end of the static window. The world frame is defined by that pose, so pose and
-    velocity are nearly exact; the gyro bias was measured; the acc bias is unknown (≈ 3 cm/s²)."""
+    velocity are nearly exact and the gyro bias was measured. The acc bias b_a is unknown, and the
+    static start measured only f = b_a − R0ᵀ g: an error δb_a in the bias comes with the gravity error
+    δg = R0 δb_a (a tilt of the world and a change of |g|). P0 holds that correlation; with
+    independent blocks (as in FAST-LIO) the filter could never move a bias error out of the initial
+    tilt, and it turns into a drifting acceleration as soon as the rig yaws."""
+    R0 = np.eye(3) if R_world_imu is None else np.asarray(R_world_imu, float)
     P = np.zeros((dim, dim))
-    for block, var in ((ROT, 1e-6), (POS, 1e-8), (VEL, 1e-6), (BG, 1e-6), (BA, 1e-3), (GRAV, 1e-6)):
+    for block, var in ((ROT, 1e-6), (POS, 1e-8), (VEL, 1e-6), (BG, 1e-6)):
         P[block, block] = np.eye(3) * var
+    P[BA, BA] = np.eye(3) * acc_bias_var
+    P[GRAV, GRAV] = np.eye(3) * (acc_bias_var + 1e-8)  # R0 (σ² I) R0ᵀ, kept positive definite
+    P[GRAV, BA] = R0 * acc_bias_var
+    P[BA, GRAV] = P[GRAV, BA].T
     if dim == DIM_EXT:  # a factory extrinsic: ~0.5° and ~1 cm
         P[EXT_ROT, EXT_ROT], P[EXT_POS, EXT_POS] = np.eye(3) * 1e-4, np.eye(3) * 1e-4
     return P
+
+
+@dataclass(frozen=True)
+class PoseAt:
+    """The answer to `Lio.query`: a status, and for `ok`/`predicted` the pose (and for `predicted` its
+    covariance; on the corrected trajectory that of the covering scan is the caller's to look up)."""
+
+    status: str  # ok | predicted | not_yet | too_old | initialising
+    T_world_imu: np.ndarray | None = None
+    P: np.ndarray | None = None
+    oldest_ns: int | None = None
+    newest_ns: int | None = None
 
 
 class Lio:
     """Scans and IMU samples in, poses with quality out. Without IMU (`use_imu=False`) it runs as
     LiDAR-only odometry with a constant-velocity prior."""
 
-    def __init__(self, params: LioParams, T_imu_lidar: np.ndarray, use_imu: bool = True) -> None:
+    def __init__(
+        self,
+        params: LioParams,
+        T_imu_lidar: np.ndarray,
+        use_imu: bool = True,
+        keep_trajectory_s: float | None = None,
+    ) -> None:
+        """`keep_trajectory_s`: how much corrected trajectory to keep for queries (None: all, offline)."""
         self.params, self.use_imu = params, use_imu
+        self.keep_trajectory_ns = None if keep_trajectory_s is None else int(keep_trajectory_s * 1e9)
         self.T_imu_lidar = np.asarray(T_imu_lidar, float)
         self.imu = ImuBuffer()
         self.map = VoxelMap(params)
@@ -68,6 +100,8 @@ class Lio:
         self.init_report: ImuInit | None = None
         self._prev: State | None = None  # LiDAR-only: the estimate before x, for the velocity
         self.dim = DIM_EXT if params.estimate_extrinsic else DIM
+        self.history = PoseHistory()
+        self.still = False  # whether the last scan got a zero-velocity update
 
     # ---- inputs -----------------------------------------------------------------------------------
     def add_imu(self, t_ns: int, gyro, acc) -> bool:
@@ -97,14 +131,29 @@ class Lio:
             if not self.use_imu:
                 x = self._with_velocity(x)
             quality = assess(result, x_prior, self.params, float(np.linalg.norm(segment.omega[-1])))
+            self.still = self.use_imu and self.params.zupt and self._is_still(x, result.weak)
+            if self.still:
+                x, P = zero_velocity_update(x, P, self.params.zupt_vel_std_m_s)
             if not {"diverged", "jump", "lost"} & set(quality.flags):  # a bad pose never enters the map
                 self._insert(x, P, points, cov)
         self._prev, self.x = self.x, x
         self.P = P if self.use_imu else P_prior
         self.trajectory.add_segment(segment, x_prior, x)
+        self.history.add(x)
         self.imu.trim_before(x.stamp_ns)
+        if self.keep_trajectory_ns is not None:
+            self.trajectory.trim_before(x.stamp_ns - self.keep_trajectory_ns)
         return Estimate(
             x.stamp_ns, x, P, quality, points @ x.T_world_lidar[:3, :3].T + x.T_world_lidar[:3, 3]
+        )
+
+    def _is_still(self, x: State, weak: np.ndarray) -> bool:
+        """Both sensors agree the rig has been still over the last zupt_window_s (zupt.py)."""
+        t0 = x.stamp_ns - int(self.params.zupt_window_s * 1e9)
+        if self.imu.first_ns is None or self.imu.first_ns > t0:
+            return False
+        return self.history.still(x, weak, self.params) and imu_still(
+            self.imu.samples().between(t0, x.stamp_ns), x, self.params
         )
 
     def _initialise(self, scan: Scan) -> bool:
@@ -129,7 +178,7 @@ class Lio:
             self.init_report.gyro_bias,
             self.T_imu_lidar,
         )
-        self.P = initial_covariance(self.dim)
+        self.P = initial_covariance(self.dim, self.init_report.R_world_imu)
         self.trajectory.start(self.x)
         return True
 
@@ -156,18 +205,29 @@ class Lio:
     def _insert(self, x: State, P: np.ndarray, points_lidar: np.ndarray, cov_lidar: np.ndarray) -> None:
         p_imu = x.lidar_to_imu(points_lidar)
         cov_w = world_covariance(p_imu, cov_lidar, x.R @ x.R_il, x.R, P[:6, :6])
-        self.map.insert(p_imu @ x.R.T + x.p, cov_w)
+        p_world = p_imu @ x.R.T + x.p
+        # The map is a window of map_radius_m around the rig: points beyond it are not inserted, and
+        # voxels left behind are evicted once some lie 25 % beyond it (in batches, not every scan).
+        radius = self.params.map_radius_m
+        near = np.max(np.abs(p_world - x.p), axis=1) <= radius
+        self.map.insert(p_world[near], cov_w[near])
+        if self.map.farthest(x.p) > 1.25 * radius:
+            self.map.evict_far(x.p, radius)
 
     # ---- queries ----------------------------------------------------------------------------------
-    def pose_at(self, t_ns: int) -> tuple[np.ndarray, bool]:
-        """T_world_imu at any time and whether it was extrapolated past the data. Within the processed
-        span it is the corrected trajectory; after it, the IMU propagated from the last estimate."""
-        if self.x is None:
-            raise ValueError("no pose yet: the estimator is initialising")
+    def query(self, t_ns: int) -> PoseAt:
+        """T_world_imu at any time: on the corrected trajectory within the processed span (`ok`), IMU-
+        propagated from the last estimate up to the newest IMU sample (`predicted`, with its propagated
+        covariance), else why not (`initialising`, `too_old`, `not_yet`)."""
+        if self.x is None or self.P is None:
+            return PoseAt("initialising")
+        lo, _ = self.trajectory.span_ns
+        newest = self.x.stamp_ns if not self.use_imu else max(self.x.stamp_ns, self.imu.last_ns or 0)
+        if t_ns < lo:
+            return PoseAt("too_old", oldest_ns=lo, newest_ns=newest)
         if t_ns <= self.x.stamp_ns:
-            return self.trajectory.T_world_imu(t_ns)[0], not bool(self.trajectory.covers(t_ns))
-        if not self.use_imu or self.imu.last_ns is None or self.imu.last_ns <= self.x.stamp_ns:
-            _, _, seg = self._predict(t_ns)
-            return so3.make_T(seg.R[-1], seg.p[-1]), True
-        x, _, _ = propagate(self.x, self.P, self.imu.samples().between(self.x.stamp_ns, t_ns), self.params)
-        return x.T_world_imu, t_ns > self.imu.last_ns
+            return PoseAt("ok", self.trajectory.T_world_imu(t_ns)[0], None, lo, newest)
+        if t_ns > newest:
+            return PoseAt("not_yet", oldest_ns=lo, newest_ns=newest)
+        x, P, _ = propagate(self.x, self.P, self.imu.samples().between(self.x.stamp_ns, t_ns), self.params)
+        return PoseAt("predicted", x.T_world_imu, P, lo, newest)

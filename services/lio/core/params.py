@@ -19,7 +19,9 @@ class LioParams(BaseModel):
     init_duration_s: float = Field(0.5, gt=0, le=10, description="static IMU window used for initialisation")
     init_max_gyro_rad_s: float = Field(0.05, gt=0, description="refuse to start if mean |ω| exceeds this")
     init_max_acc_std_m_s2: float = Field(0.3, gt=0, description="refuse to start if acc std exceeds this")
-    gravity_m_s2: float = Field(9.81, gt=9, lt=10.5, description="|g| used for the world frame")
+    gravity_m_s2: float = Field(
+        9.81, gt=9, lt=10.5, description="nominal |g|: a static start must measure it within 5 %"
+    )
 
     # IMU noise (per-sample variances, dt² convention). The MID-360's ICM-40609 datasheet densities at
     # 200 Hz (gyro 4.5 mdps/√Hz, acc 100 µg/√Hz; σ_c²·rate) times 10 for vibration and model error.
@@ -47,6 +49,9 @@ class LioParams(BaseModel):
     min_plane_points: int = Field(8, ge=4, description="points needed before a voxel fits a plane")
     plane_max_eigen_m2: float = Field(0.0009, gt=0, description="plane iff λ_min of the scatter is below")
     plane_min_ratio: float = Field(6.0, ge=1, description="…and λ_mid / λ_min is at least this")
+    map_radius_m: float = Field(
+        60.0, gt=0, description="keep the map within this (per axis) of the rig; farther voxels are evicted"
+    )
     max_points_per_voxel: int = Field(100, ge=10, description="freeze a plane after this many points")
     refit_every: int = Field(5, ge=1, description="refit a plane after this many new points")
 
@@ -58,6 +63,15 @@ class LioParams(BaseModel):
     rematch_deg: float = Field(0.2, gt=0, description="… or rotated more than this")
     gate_sigma: float = Field(3.0, gt=0, description="Mahalanobis gate on point-to-plane residuals")
     min_residual_var_m2: float = Field(1e-4, ge=0, description="variance floor on each residual")
+
+    # Zero-velocity updates (zupt.py): v = 0 while both the IMU and the LiDAR say the rig is still.
+    zupt: bool = Field(True, description="apply zero-velocity updates at detected rest")
+    zupt_window_s: float = Field(0.5, gt=0, le=5, description="how long the rig must be still")
+    zupt_max_acc_m_s2: float = Field(0.05, gt=0, description="limit on 50 ms means of world acceleration")
+    zupt_max_gyro_rad_s: float = Field(0.02, gt=0, description="limit on 50 ms means of the body rate")
+    zupt_max_motion_m: float = Field(0.003, gt=0, description="LiDAR-observed displacement in the window")
+    zupt_max_rot_deg: float = Field(0.1, gt=0, description="LiDAR-observed rotation in the window")
+    zupt_vel_std_m_s: float = Field(0.01, gt=0, description="1σ of the v = 0 measurement, per scan")
 
     # Quality flags.
     min_matched_points: int = Field(50, ge=1, description="fewer matches: few_points")

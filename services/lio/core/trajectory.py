@@ -58,6 +58,16 @@ class Trajectory:
         p = segment.p + alpha * (posterior.p - prior.p)
         self._add(t[1:], R[1:], p[1:])
 
+    def trim_before(self, t_ns: int) -> None:
+        """Forget the knots older than t_ns, keeping the stored segment that holds t_ns (live sessions
+        keep a bounded history; offline runs keep everything)."""
+        keep = 0
+        while keep + 1 < len(self._t) and self._t[keep + 1][0] <= t_ns:
+            keep += 1
+        if keep:
+            del self._t[:keep], self._R[:keep], self._p[:keep]
+            self._packed = None
+
     @property
     def span_ns(self) -> tuple[int, int]:
         t = self.stamps_ns()

@@ -7,6 +7,9 @@ stops taking points after `max_points_per_voxel`, which freezes its plane as Vox
 
 Keys are packed int64 voxel indices kept sorted, so looking up thousands of points is one
 `np.searchsorted` per layer instead of a Python dict access per point.
+
+`evict_far` keeps the map a sliding window: root voxels (and everything inside them) far from the rig
+are dropped, so a long session's map stays bounded.
 """
 
 from __future__ import annotations
@@ -23,6 +26,9 @@ from services.lio.core.preprocess import pack_keys
 
 class _Layer:
     """Voxels of one size: sorted keys → slots, and per-slot sums and plane estimates."""
+
+    FIELDS = ("sums", "origin", "count", "fitted_at", "is_plane", "split", "normal", "center", "cov",
+              "var_nn", "var_nq", "var_qq", "eigvals")  # fmt: skip
 
     def __init__(self, size_m: float, capacity: int = 4096) -> None:
         self.size = size_m
@@ -63,6 +69,18 @@ class _Layer:
             return np.full(len(keys), -1, np.int64)
         pos = np.minimum(np.searchsorted(self.keys, keys), len(self.keys) - 1)
         return np.where(self.keys[pos] == keys, self.slot_of[pos], -1)
+
+    def keep_only(self, keep: np.ndarray) -> None:
+        """Drop the slots where `keep` (over slots 0..n) is False, compacting the rest in order."""
+        m = int(keep.sum())
+        new_slot = np.cumsum(keep) - 1
+        for name in self.FIELDS:
+            arr = getattr(self, name)
+            arr[:m] = arr[: self.n][keep]
+            arr[m : self.n] = 0
+        alive = keep[self.slot_of]
+        self.keys, self.slot_of = self.keys[alive], new_slot[self.slot_of[alive]]
+        self.n = m
 
     def find_or_add(self, keys: np.ndarray, points: np.ndarray) -> np.ndarray:
         slots = self.find(keys)
@@ -160,6 +178,25 @@ class VoxelMap:
         layer.var_nn[due], layer.var_nq[due], layer.var_qq[due] = variance_form(fit.normal, fit.cov)
         if layer is not self.layers[-1]:
             layer.split[due[~planar]] = True
+
+    def farthest(self, center: np.ndarray) -> float:
+        """The largest per-axis distance from `center` of any root voxel's centre (0 if empty)."""
+        root = self.layers[0]
+        return float(np.max(np.abs(root.origin[: root.n] - center))) if root.n else 0.0
+
+    def evict_far(self, center: np.ndarray, radius_m: float) -> int:
+        """Drop every root voxel whose centre lies farther than `radius_m` from `center` along any axis,
+        with its sub-voxels; returns the number of root voxels dropped."""
+        root = self.layers[0]
+        far = np.max(np.abs(root.origin[: root.n] - center), axis=1) > radius_m
+        if not far.any():
+            return 0
+        far_keys = np.sort(pack_keys(np.floor(root.origin[: root.n][far] / root.size)))
+        for layer in self.layers:
+            keys = pack_keys(np.floor(layer.origin[: layer.n] / root.size))  # each slot's root voxel
+            pos = np.minimum(np.searchsorted(far_keys, keys), len(far_keys) - 1)
+            layer.keep_only(far_keys[pos] != keys)
+        return int(far.sum())
 
     def match(self, points: np.ndarray, noise: PointNoise, gate_sigma: float) -> Match:
         """Best gated plane per point over all layers (highest likelihood 1/σ·exp(-r²/2σ²)), with σ²

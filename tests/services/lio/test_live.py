@@ -90,3 +90,46 @@ def test_frame_covariance_matches_sampling():
         d = so3.inv_T(T0) @ T  # in the frame's own axes
         samples.append(np.r_[so3.log(d[:3, :3]), d[:3, 3]])
     np.testing.assert_allclose(np.cov(np.array(samples).T), frame_covariance(x, P, T_if), atol=3e-5)
+
+
+def test_poses_can_be_asked_for_at_any_stamp_of_the_kept_history(seq):
+    from schemas import Header, PoseRequest
+
+    live = LiveLio(LioConfig(pose_history_s=1.0), RIG)
+
+    def ask(t_ns, frame="camera"):
+        return live.pose_reply(PoseRequest(header=Header(stamp_ns=int(t_ns)), frame=frame))
+
+    assert ask(seq.imu_t_ns[0]).status == "initialising"
+    last = seq.clouds[-1]
+    feed_imu(live, seq, last.stamp_ns + 50_000_000)  # IMU half-way into the last scan
+    for cloud in seq.clouds[:-1]:
+        live.add_scan(cloud, arrival_ns=0)
+        live.process(now_ns=0)
+    done = live.lio.x.stamp_ns
+    # Between two scan ends: the corrected trajectory at that very time, in the asked frame.
+    t = done - 130_000_000
+    reply = ask(t)
+    assert reply.status == "ok" and reply.header.stamp_ns == t and reply.child_frame_id == "camera"
+    T_cam = live.lio.trajectory.T_world(live.frames["camera"], [t])[0]
+    np.testing.assert_allclose(reply.pose().matrix(), T_cam, atol=1e-9)
+    truth = seq.motion.lidar_pose(np.array([(t - seq.clouds[0].stamp_ns) * 1e-9]))[0]
+    T_lidar = ask(t, "lidar").pose().matrix()
+    first = live.lio.trajectory.stamps_ns()[0]
+    assert reply.quality.ok and reply.covariance.shape == (6, 6)
+    # (the world frame differs from the test's by the start pose: compare motion since the history start)
+    T0 = ask(first, "lidar").pose().matrix()
+    truth0 = seq.motion.lidar_pose(np.array([(first - seq.clouds[0].stamp_ns) * 1e-9]))[0]
+    rel_est, rel_true = so3.inv_T(T0) @ T_lidar, so3.inv_T(truth0) @ truth
+    assert np.linalg.norm(rel_est[:3, 3] - rel_true[:3, 3]) < 0.01
+    # Past the last scan but within the IMU: propagated, flagged, with a covariance of its own.
+    predicted = ask(done + 30_000_000)
+    assert predicted.status == "predicted" and "extrapolated" in predicted.quality.flags
+    assert not predicted.quality.ok and predicted.covariance is not None
+    # Beyond the IMU, and older than the kept second: no pose, and why.
+    assert ask(seq.imu_t_ns[-1] + 10**9).status == "not_yet"
+    old = ask(done - 2_000_000_000)
+    assert old.status == "too_old" and old.pose() is None
+    assert old.oldest_ns >= done - 1_200_000_000 and old.newest_ns >= done
+    # The history is bounded: about pose_history_s of scans are remembered.
+    assert len(live.recent) <= 12

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
-from schemas import Header, Health, Imu, PointCloud, Pose
+from schemas import Header, Health, Imu, PointCloud, Pose, PoseReply, PoseRequest
 from tests.services.lio.synthetic import make_sequence
 from umi3d.runtime import keys
 from umi3d.runtime.bus import Bus, BusConfig
@@ -90,3 +90,23 @@ def test_service_publishes_poses_at_scan_end_stamps(service):
     assert maps and maps[-1].header.frame_id == "world"
     assert any(h.rejected.get("empty_scan") for h in healths)
     assert "lag_ms" in healths[-1].values
+    # Poses at any stamp through the queryable: a published stamp gives the published pose, a stamp
+    # between two scans a pose between them, the future a clear "not yet"; bad requests are refused.
+    key = keys.command(RIG, "lio", "pose_at")
+    a, b = poses[-3], poses[-2]
+    at_a = bus.request(key, PoseRequest(header=Header(stamp_ns=a.header.stamp_ns), frame="lidar"), PoseReply)
+    assert at_a.status == "ok"
+    np.testing.assert_allclose(at_a.position, a.position, atol=1e-6)
+    mid = (a.header.stamp_ns + b.header.stamp_ns) // 2
+    between = bus.request(key, PoseRequest(header=Header(stamp_ns=mid), frame="lidar"), PoseReply)
+    assert between.status == "ok" and between.header.stamp_ns == mid
+    d_ab = np.linalg.norm(np.subtract(b.position, a.position))
+    assert np.linalg.norm(np.subtract(between.position, a.position)) <= d_ab + 1e-6
+    imu = bus.request(key, PoseRequest(header=Header(stamp_ns=mid), frame="imu"), PoseReply)
+    lever = np.linalg.norm(np.subtract(imu.position, between.position))  # the MID-360's IMU offset
+    assert imu.child_frame_id == "imu" and lever == pytest.approx(0.0511, abs=1e-3)
+    future = bus.request(key, PoseRequest(header=Header(stamp_ns=b.header.stamp_ns + 10**10)), PoseReply)
+    assert future.status == "not_yet" and future.newest_ns >= b.header.stamp_ns
+    with pytest.raises(RuntimeError):
+        bus.request(key, Imu(header=Header(stamp_ns=mid), gyro=(0, 0, 0), acc=(0, 0, 0)), PoseReply)
+    assert proc.poll() is None
