@@ -1,14 +1,16 @@
 """LIO benchmark: our LiDAR-inertial odometry against the LiDAR-only peers KISS-ICP and small_gicp on the
 simulated rig's scenarios (full MID-360 density, ground truth from the world), in one invocation.
 
-    python benchmarks/lio.py [--duration 60] [--scenarios room,white_wall,...] [--cache DIR]
+    python benchmarks/lio.py [--duration 60] [--seeds 0,1,2] [--scenarios room,white_wall,...] [--cache DIR]
 
 Prints one JSON object per (scenario, method): ATE RMSE (evo, SE(3) Umeyama alignment; origin
 alignment for the degenerate corridor), RPE per metre, final drift (origin-aligned), the drift over the
 first 10 s of motion and the worst over any 10 s, CPU ms per scan (process time around the per-scan
 call), the real-time factor (data duration / CPU time of the whole run) and, for ours, the quality
-flags. Then one "ratio" object per scenario:
-our ATE and CPU against the best peer and against KISS-ICP. Every method runs in its own process
+flags. Then one "ratio" object per scenario and seed: our ATE and CPU against the best peer and against
+KISS-ICP. After the seeds of a scenario: one "worst_over_seeds" object per method (each metric's worst
+value over the seeds; the ratio's too) and a "targets" object (issue 6's targets on those worst values,
+true = met). Every method runs in its own process
 (GenZ-ICP-style static state cannot leak; KISS-ICP's thread count is a process-wide static).
 
 Sim data (0.3 s of CPU per simulated scan) is cached as .npz in --cache, keyed by scenario/seed/duration.
@@ -35,6 +37,7 @@ SCENARIOS = {  # our name → umi3d.sim scenario
     "curtain": "curtain",
     "door": "cabinet_door",
     "corridor": "corridor",
+    "wrist": "wrist_aggressive",
 }
 DEGENERATE = {"corridor"}
 METHODS = ("lio", "kiss_icp", "small_gicp")
@@ -100,7 +103,7 @@ def run_lio(data) -> dict:  # type: ignore[no-untyped-def]
         t = time.process_time()
         est = lio.step(scan)
         cpu.append(time.process_time() - t)
-        for f in est.quality.flags:
+        for f in est.quality.flags + (["zupt"] if lio.still else []):
             flags[f] = flags.get(f, 0) + 1
         if est.state is not None:
             stamps.append(est.stamp_ns), poses.append(est.state.T_world_lidar.tolist())
@@ -230,54 +233,119 @@ def metrics(data, result: dict, degenerate: bool) -> dict:  # type: ignore[no-un
     return out
 
 
+# Worst case over seeds: the larger the worse, except the real-time factor.
+WORST_MAX = ("ate_rmse_m", "ate_rot_rmse_deg", "rpe_rmse_m_per_m", "final_drift_m", "drift_10s_max_m",
+             "drift_first_10s_m", "cpu_ms_per_scan", "cpu_ms_p95")  # fmt: skip
+TARGET_ATE_M, TARGET_ATE_VS_PEER, TARGET_DRIFT_10S_M, TARGET_RTF = 0.01, 0.5, 0.2, 5.0
+
+
+def run_method(method: str, data_path: Path) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "result.json"
+        cmd = [sys.executable, __file__, "--worker", method, str(data_path), str(out)]
+        done = subprocess.run(cmd, capture_output=True, text=True)
+        if done.returncode != 0:
+            return {"error": done.stderr[-2000:]}
+        return json.loads(out.read_text())
+
+
+def ratio_row(scenario: str, seed: int, rows: dict) -> dict | None:
+    peers = [rows[m] for m in ("kiss_icp", "small_gicp") if m in rows]
+    if "lio" not in rows or not peers:
+        return None
+    best = min(peers, key=lambda r: r["ate_rmse_m"])
+    ratio = {
+        "scenario": scenario,
+        "seed": seed,
+        "method": "ratio",
+        "best_peer": best["method"],
+        "ate_vs_best_peer": rows["lio"]["ate_rmse_m"] / max(best["ate_rmse_m"], 1e-12),
+    }
+    if "kiss_icp" in rows:
+        ratio["cpu_vs_kiss_icp"] = rows["lio"]["cpu_ms_per_scan"] / rows["kiss_icp"]["cpu_ms_per_scan"]
+    return ratio
+
+
+def worst_rows(scenario: str, per_seed: list[dict]) -> list[dict]:
+    """Per method the worst value of every metric over the seeds, then ours against the targets."""
+    out = []
+    seeds = [r["seed"] for r in per_seed if r["method"] == "ratio"] or sorted({r["seed"] for r in per_seed})
+    for method in [*METHODS, "ratio"]:
+        rows = [r for r in per_seed if r["method"] == method and "error" not in r]
+        if not rows:
+            continue
+        worst = {"scenario": scenario, "method": method, "worst_over_seeds": seeds}
+        if method == "ratio":
+            for key in ("ate_vs_best_peer", "cpu_vs_kiss_icp"):
+                if all(key in r for r in rows):
+                    worst[key] = max(r[key] for r in rows)
+        else:
+            for key in WORST_MAX:
+                values = [r[key] for r in rows if r.get(key) is not None]
+                if values:
+                    worst[key] = max(values)
+            worst["realtime_factor"] = min(r["realtime_factor"] for r in rows)
+        out.append(worst)
+    ours = next((r for r in out if r["method"] == "lio"), None)
+    ratio = next((r for r in out if r["method"] == "ratio"), None)
+    if ours is not None:
+        targets = {"scenario": scenario, "method": "targets"}
+        if scenario in DEGENERATE:
+            targets["drift_first_10s_le_0.2m"] = ours.get("drift_first_10s_m", np.inf) <= TARGET_DRIFT_10S_M
+            targets["drift_10s_max_le_0.2m"] = ours["drift_10s_max_m"] <= TARGET_DRIFT_10S_M
+        else:
+            targets["ate_le_1cm"] = ours["ate_rmse_m"] <= TARGET_ATE_M
+            if ratio is not None:
+                targets["ate_le_half_best_peer"] = ratio["ate_vs_best_peer"] <= TARGET_ATE_VS_PEER
+        if ratio is not None and "cpu_vs_kiss_icp" in ratio:
+            targets["cpu_le_kiss_icp"] = ratio["cpu_vs_kiss_icp"] <= 1.0
+        targets["realtime_factor_ge_5"] = ours["realtime_factor"] >= TARGET_RTF
+        out.append(targets)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--duration", type=float, default=60.0, help="seconds of each scenario")
     ap.add_argument("--scenarios", default=",".join(SCENARIOS), help=f"comma list of {', '.join(SCENARIOS)}")
     ap.add_argument("--methods", default=",".join(METHODS))
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seeds", default="0,1,2", help="comma list of sim seeds; the worst case is reported")
     ap.add_argument("--cache", type=Path, default=Path(tempfile.gettempdir()) / "umi3d_bench_cache")
     ap.add_argument("--worker", nargs=3, metavar=("METHOD", "DATA", "OUT"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:
         worker(args.worker[0], Path(args.worker[1]), Path(args.worker[2]))
         return 0
+    seeds = [int(s) for s in args.seeds.split(",")]
     for scenario in args.scenarios.split(","):
-        data_path = generate(scenario, args.duration, args.seed, args.cache)
-        with np.load(data_path) as npz:
-            data = {k: npz[k] for k in npz.files}
-        rows = {}
-        for method in args.methods.split(","):
-            with tempfile.TemporaryDirectory() as tmp:
-                out = Path(tmp) / "result.json"
-                cmd = [sys.executable, __file__, "--worker", method, str(data_path), str(out)]
-                done = subprocess.run(cmd, capture_output=True, text=True)
-                if done.returncode != 0:
-                    row = {"scenario": scenario, "method": method, "error": done.stderr[-2000:]}
+        if scenario not in SCENARIOS:
+            raise SystemExit(f"unknown scenario {scenario!r}; known: {', '.join(SCENARIOS)}")
+        per_seed: list[dict] = []
+        for seed in seeds:
+            data_path = generate(scenario, args.duration, seed, args.cache)
+            with np.load(data_path) as npz:
+                data = {k: npz[k] for k in npz.files}
+            rows = {}
+            for method in args.methods.split(","):
+                result = run_method(method, data_path)
+                if "error" in result:
+                    row = {"scenario": scenario, "seed": seed, "method": method, "error": result["error"]}
                     print(json.dumps(row), flush=True)
                     continue
-                result = json.loads(out.read_text())
-            row = {"scenario": scenario, "sim": SCENARIOS[scenario], "method": method,
-                   "points_per_scan": float(np.mean(data["counts"])), "pose_time": result["time"],
-                   **metrics(data, result, scenario in DEGENERATE)}  # fmt: skip
-            if "flags" in result:
-                row["flags"] = result["flags"]
-            rows[method] = row
+                row = {"scenario": scenario, "sim": SCENARIOS[scenario], "seed": seed, "method": method,
+                       "points_per_scan": float(np.mean(data["counts"])), "pose_time": result["time"],
+                       **metrics(data, result, scenario in DEGENERATE)}  # fmt: skip
+                if "flags" in result:
+                    row["flags"] = result["flags"]
+                rows[method] = row
+                per_seed.append(row)
+                print(json.dumps(row), flush=True)
+            ratio = ratio_row(scenario, seed, rows)
+            if ratio is not None:
+                per_seed.append(ratio)
+                print(json.dumps(ratio), flush=True)
+        for row in worst_rows(scenario, per_seed):
             print(json.dumps(row), flush=True)
-        peers = [rows[m] for m in ("kiss_icp", "small_gicp") if m in rows]
-        if "lio" in rows and peers:
-            best = min(peers, key=lambda r: r["ate_rmse_m"])
-            ratio = {
-                "scenario": scenario,
-                "method": "ratio",
-                "best_peer": best["method"],
-                "ate_vs_best_peer": rows["lio"]["ate_rmse_m"] / max(best["ate_rmse_m"], 1e-12),
-            }
-            if "kiss_icp" in rows:
-                ratio["cpu_vs_kiss_icp"] = (
-                    rows["lio"]["cpu_ms_per_scan"] / rows["kiss_icp"]["cpu_ms_per_scan"]
-                )
-            print(json.dumps(ratio), flush=True)
     return 0
 
 

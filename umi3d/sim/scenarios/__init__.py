@@ -2,7 +2,15 @@
 
 from __future__ import annotations
 
-from umi3d.sim.scenarios import cabinet_door, corridor, cup_saucer, curtain, targets, white_wall
+from umi3d.sim.scenarios import (
+    cabinet_door,
+    corridor,
+    cup_saucer,
+    curtain,
+    targets,
+    white_wall,
+    wrist_aggressive,
+)
 from umi3d.sim.scenarios.base import ScenarioBuild, ScenarioInfo
 
 SCENARIOS: dict[str, ScenarioInfo] = {
@@ -15,6 +23,7 @@ SCENARIOS: dict[str, ScenarioInfo] = {
         ScenarioInfo("checkerboard", targets.CHECKERBOARD_DESCRIPTION, targets.build_checkerboard, False),
         ScenarioInfo("lidar_camera_board", targets.BOARD_DESCRIPTION, targets.build_board, False),
         ScenarioInfo("corridor", corridor.DESCRIPTION, corridor.build, False),
+        ScenarioInfo("wrist_aggressive", wrist_aggressive.DESCRIPTION, wrist_aggressive.build, False),
     )
 }
 
