@@ -155,6 +155,8 @@ services:
     - deploy
     depends_on:
     - router
+    cap_add:
+    - SYS_NICE
   deploy-viewer:
     <<: *node
     command:

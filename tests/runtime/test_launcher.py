@@ -67,3 +67,29 @@ def test_bad_setting_fails_before_starting_anything(tmp_path: Path) -> None:
 def test_unknown_node_in_override(tmp_path: Path) -> None:
     result = up("--out", str(tmp_path), "--set", "nosuch.x=1")
     assert result.returncode != 0 and "nosuch" in result.stderr
+
+
+def test_nodes_get_their_niceness_and_real_time_scheduling(tmp_path: Path) -> None:
+    """A graph's `nice` and `realtime` reach the child before it runs (its threads inherit them)."""
+    import os
+
+    from umi3d.runtime.graph import load_graph
+    from umi3d.runtime.launcher import Launcher, RunPlan
+
+    (tmp_path / "logs").mkdir()
+    launcher = Launcher(RunPlan(load_graph(GRAPH), tmp_path, "tcp/127.0.0.1:7447", None))
+    probe = "import os; print(os.nice(0), os.sched_getscheduler(0) == os.SCHED_FIFO)"
+    launcher._spawn("plain", "node", [sys.executable, "-c", probe])
+    launcher._spawn("niced", "node", [sys.executable, "-c", probe], nice=7)
+    launcher._spawn("rt", "node", [sys.executable, "-c", probe], realtime=10)
+    for child in launcher.children:
+        child.proc.wait(timeout=30)
+        child.log_thread.join(timeout=5)
+    base = os.nice(0)
+    read = {c.name: (tmp_path / "logs" / f"{c.name}.log").read_text().split() for c in launcher.children}
+    assert read["plain"] == [str(base), "False"]
+    assert read["niced"] == [str(min(19, base + 7)), "False"]
+    # SCHED_FIFO needs root or CAP_SYS_NICE; without it the child still runs, at normal priority.
+    try_rt = "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))"
+    privileged = subprocess.run([sys.executable, "-c", try_rt], capture_output=True).returncode == 0
+    assert read["rt"] == [str(base), str(privileged)]

@@ -25,6 +25,9 @@ nodes:
     service: policy
     inputs: {image: camera/image, state: robot/state}
     config: {checkpoint: runs/policy/checkpoints/best}   # `umi3d train D --out runs/policy` writes it
+    # Inference is the heaviest load on a CPU-only host: it yields, so the 200 Hz arm loop keeps its period
+    # (a starved loop reads stale feedback and reports arm_lost). A late chunk only costs latency.
+    nice: 10
   robot:
     service: robot
     inputs: {actions: policy/actions, clock: sync/clock}
@@ -33,11 +36,14 @@ nodes:
     # twin over SLCAN (`umi3d.sim.deploy.replay`: commanded vs true TCP). Speed limits: a hand moves up to
     # 1 m/s and 3 rad/s (the demonstrations' own); the joint-speed clip still guards the arm. The watchdog
     # must outlast a chunk period (8 steps of 50 ms) plus an inference, or it cuts every chunk short.
+    # SCHED_FIFO (with root or CAP_SYS_NICE): the 200 Hz loop keeps its period on a loaded host.
+    realtime: 50
     config: {arm: arx_l5, safety: {watchdog_s: 1.0},
              execution: {action_latency_s: 0.035, gripper_latency_s: 0.035, max_pos_speed_m_s: 1.0,
                          max_rot_speed_rad_s: 3.0}}
     sim: {can: {interface: slcan, channel: "{sim_dir}/robot-can"}}
     real: {can: {interface: socketcan, channel: can0}}
+    compose: {cap_add: [SYS_NICE]}
   viewer:
     service: viewer
     # Collection's LiDAR / LIO / recorder streams come from any node that has them (none here); the arm's
@@ -46,10 +52,12 @@ nodes:
              map: "*/map", pose: "*/pose", camera_pose: "*/camera_pose", tcp_pose: "*/tcp_truth",
              events: "*/events"}
     config: {serve: false, save_rrd: "{run_dir}/live.rrd"}
+    nice: 10
 twins:
   # The rig clock runs 0.4 s ahead of the host's and 20 ppm slow: a stamp on the wrong clock breaks the loop.
   stm32: {module: services.sync.twin, args: [--rig-minus-host-ms, "400", --drift-ppm, "20"]}
-  robot: {module: services.robot.twin, args: [--arm, arx_l5, --link, "{sim_dir}/robot-can",
-                                              --truth-connect, "{router}", --rig, wrist]}
+  # The arm's own controller answers every command frame on time, as the motor firmware would.
+  robot: {module: services.robot.twin, realtime: 50, args: [--arm, arx_l5, --link, "{sim_dir}/robot-can",
+                                                            --truth-connect, "{router}", --rig, wrist]}
   # The person at the rig: starts the policy when the arm reports and frames flow, scores on stop.
   referee: {module: umi3d.sim.deploy.referee, args: [--router, "{router}", --rig, wrist]}

@@ -38,6 +38,8 @@ class NodeSpec(BaseModel):
     real: dict[str, Any] = Field(default_factory=dict, description="settings merged on top without --sim")
     only: str | None = Field(None, pattern="^(sim|real)$", description="run only in this mode")
     compose: dict[str, Any] = Field(default_factory=dict, description="extra compose keys (devices, ...)")
+    nice: int = Field(0, ge=0, le=19, description="niceness under `umi3d up` (heavy compute yields)")
+    realtime: int = Field(0, ge=0, le=99, description="SCHED_FIFO priority under `umi3d up`; 0 = normal")
 
 
 class TwinSpec(BaseModel):
@@ -48,6 +50,8 @@ class TwinSpec(BaseModel):
     module: str
     args: list[str] = Field(default_factory=list)
     ends_run: bool = Field(False, description="the run is complete when this twin exits with status 0")
+    nice: int = Field(0, ge=0, le=19, description="scheduling niceness (an observer yields to the rig)")
+    realtime: int = Field(0, ge=0, le=99, description="SCHED_FIFO priority under `umi3d up`; 0 = normal")
 
 
 class Graph(BaseModel):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import importlib
 import os
 import signal
@@ -149,12 +150,20 @@ class Launcher:
 
     # -- processes ----------------------------------------------------------------------------------------
 
-    def _spawn(self, name: str, kind: str, cmd: list[str]) -> None:
+    def _spawn(self, name: str, kind: str, cmd: list[str], nice: int = 0, realtime: int = 0) -> None:
         log_path = self.plan.run_dir / "logs" / f"{name}.log"
         env = dict(os.environ, PYTHONUNBUFFERED="1", RERUN_ANALYTICS="false")
         proc = subprocess.Popen(
-            cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env, start_new_session=True
+            cmd,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=env,
+            start_new_session=True,
+            preexec_fn=functools.partial(_schedule, nice, realtime) if nice or realtime else None,
         )
+        if realtime and os.sched_getscheduler(proc.pid) != os.SCHED_FIFO:
+            self.say(f"{name}: no real-time scheduling (needs root or CAP_SYS_NICE): normal priority")
         color = COLORS[len(self.children) % len(COLORS)]
         thread = threading.Thread(target=self._pump, args=(name, proc.stdout, log_path, color), daemon=True)
         thread.start()
@@ -186,15 +195,15 @@ class Launcher:
                 setup = getattr(importlib.import_module(module), func)
                 setup(self.plan.sim["scenario"], int(self.plan.sim["seed"]), sim_dir)
         for tid, cmd in self.plan.twin_commands.items():
-            self._spawn(f"{tid}-twin", "twin", cmd)
+            twin = self.plan.graph.twins[tid]
+            self._spawn(f"{tid}-twin", "twin", cmd, nice=twin.nice, realtime=twin.realtime)
             self.children[-1].ends_run = self.plan.graph.twins[tid].ends_run
         for nid, settings in self.plan.node_settings.items():
             config_path = self.plan.run_dir / "config" / f"{nid}.yaml"
             config_path.write_text(yaml.safe_dump(settings, sort_keys=False))
-            service = self.plan.graph.nodes[nid].service
-            self._spawn(
-                nid, "node", [sys.executable, "-m", f"services.{service}", "--config", str(config_path)]
-            )
+            node = self.plan.graph.nodes[nid]
+            cmd = [sys.executable, "-m", f"services.{node.service}", "--config", str(config_path)]
+            self._spawn(nid, "node", cmd, nice=node.nice, realtime=node.realtime)
 
     def poll(self) -> bool:
         """Notice a process that exited on its own; True (and stop set) if one did."""
@@ -233,6 +242,17 @@ class Launcher:
                     child.proc.wait()
         for child in self.children:
             child.log_thread.join(timeout=2)
+
+
+def _schedule(nice: int, realtime: int) -> None:
+    """In the child before exec (its threads inherit it). A positive niceness needs no privilege: on a
+    small host a policy's inference or a viewer takes what the control loop and the devices leave.
+    SCHED_FIFO keeps a 200 Hz loop on time under load; without the privilege the child runs normally."""
+    if nice:
+        os.nice(nice)
+    if realtime:
+        with contextlib.suppress(PermissionError, OSError):
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(realtime))
 
 
 def _signal(proc: subprocess.Popen[str], sig: int) -> None:
@@ -291,8 +311,9 @@ def run_single_node(
     config_path = run_dir / "config" / f"{node}.yaml"
     config_path.parent.mkdir(parents=True, exist_ok=True)
     config_path.write_text(yaml.safe_dump(plan.node_settings[node], sort_keys=False))
-    service = graph.nodes[node].service
-    os.execv(sys.executable, [sys.executable, "-m", f"services.{service}", "--config", str(config_path)])
+    spec = graph.nodes[node]
+    _schedule(spec.nice, spec.realtime)
+    os.execv(sys.executable, [sys.executable, "-m", f"services.{spec.service}", "--config", str(config_path)])
     return 0  # not reached
 
 
