@@ -25,9 +25,6 @@ nodes:
     service: policy
     inputs: {image: camera/image, state: robot/state}
     config: {checkpoint: runs/policy/checkpoints/best}   # `umi3d train D --out runs/policy` writes it
-    # Inference is the heaviest load on a CPU-only host: it yields, so the 200 Hz arm loop keeps its period
-    # (a starved loop reads stale feedback and reports arm_lost). A late chunk only costs latency.
-    nice: 10
   robot:
     service: robot
     inputs: {actions: policy/actions, clock: sync/clock}

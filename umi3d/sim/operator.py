@@ -11,18 +11,15 @@ episodes exactly the scripted interval.
 
 from __future__ import annotations
 
-import argparse
 import json
 import logging
-import signal
 import threading
 import time
-from pathlib import Path
 
 from schemas import EpisodeEvent, Header
 from umi3d.runtime import keys
 from umi3d.runtime.bus import Bus, BusConfig
-from umi3d.sim.clock import RigClockModel
+from umi3d.sim.actor import actor_parser, start_actor
 
 log = logging.getLogger("umi3d.sim.operator")
 GRIPPER_CALIBRATION = "gripper_calibration"  # the recorder's tag for gripper-range episodes
@@ -33,16 +30,6 @@ MARGIN_S = 0.2
 # the on-time streams' messages that reached the recorder before the command are missed: beyond this,
 # skip the episode rather than record one without its static start.
 LATE_START_S = 0.5
-
-
-def wait_for_clock(run_dir: Path, stop: threading.Event, timeout_s: float = 30.0) -> RigClockModel | None:
-    deadline = time.monotonic() + timeout_s
-    while not stop.is_set() and time.monotonic() < deadline:
-        try:
-            return RigClockModel.load(run_dir)
-        except (FileNotFoundError, ValueError):
-            stop.wait(0.1)
-    return None
 
 
 def episode_plan(scenario: str, seed: int, rig_t0_ns: int) -> list[tuple[int, int, list[str]]]:
@@ -76,13 +63,7 @@ def send(bus: Bus, rig: str, node: str, kind: str, rig_ns: int, tags: list[str],
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m umi3d.sim.operator", description=__doc__)
-    parser.add_argument("--scenario", required=True)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--t0-ns", type=int, default=0, help="unused: the rig clock comes from run dir")
-    parser.add_argument("--run-dir", type=Path, required=True)
-    parser.add_argument("--router", required=True, help="bus endpoint, e.g. tcp/127.0.0.1:7447")
-    parser.add_argument("--rig", default="wrist")
+    parser = actor_parser("python -m umi3d.sim.operator", __doc__ or "")
     parser.add_argument("--recorder", default="recorder", help="node id of the recorder")
     parser.add_argument(
         "--close-timeout-s",
@@ -91,13 +72,8 @@ def main(argv: list[str] | None = None) -> int:
         help="after the last stop, wait at most this long for episodes to close",
     )
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname).1s %(name)s: %(message)s")
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    clock = wait_for_clock(args.run_dir, stop)
+    stop, clock = start_actor(args.run_dir)
     if clock is None:
-        log.error("no rig clock in %s (is the STM32 twin running?)", args.run_dir)
         return 0 if stop.is_set() else 1
     plan = episode_plan(args.scenario, args.seed, clock.rig_t0_ns)
     log.info("%d episodes to record", len(plan))

@@ -17,7 +17,6 @@ import argparse
 import json
 import logging
 import os
-import signal
 import threading
 import time
 from collections import Counter
@@ -28,6 +27,7 @@ import numpy as np
 from schemas import ActionChunk, EpisodeEvent, Header, Health, Image, RobotState
 from umi3d.runtime import keys
 from umi3d.runtime.bus import Bus, BusConfig
+from umi3d.sim.actor import actor_parser, start_actor
 from umi3d.sim.clock import RigClockModel
 from umi3d.sim.deploy.feed import ArmFeed, T_of
 from umi3d.sim.deploy.placement import placement
@@ -235,13 +235,7 @@ def summary(report: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m umi3d.sim.deploy.referee", description=__doc__.split("\n")[0])
-    p.add_argument("--scenario", required=True)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--t0-ns", type=int, default=0, help="unused: the rig clock comes from the run dir")
-    p.add_argument("--run-dir", type=Path, required=True)
-    p.add_argument("--router", required=True)
-    p.add_argument("--rig", default="wrist")
+    p = actor_parser("python -m umi3d.sim.deploy.referee", (__doc__ or "").split("\n")[0])
     p.add_argument("--robot", default="robot")
     p.add_argument("--policy", default="policy")
     p.add_argument("--camera", default="camera")
@@ -253,16 +247,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--frames", type=int, default=8, help="camera frames kept for checks")
     args = p.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname).1s %(name)s: %(message)s")
     os.nice(10)  # an observer: on a busy host the rig's own processes go first
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    from umi3d.sim.operator import wait_for_clock
-
-    clock = wait_for_clock(args.run_dir, stop)
+    stop, clock = start_actor(args.run_dir)
     if clock is None:
-        log.error("no rig clock in %s (is the STM32 twin running?)", args.run_dir)
         return 0 if stop.is_set() else 1
     ref = Referee(args, clock)
     finished = False

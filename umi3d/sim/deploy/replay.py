@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import signal
 import threading
 import time
 from dataclasses import dataclass
@@ -31,6 +30,7 @@ from scipy.spatial.transform import Rotation
 
 from schemas import ActionChunk, Header, RobotCommand, RobotState
 from umi3d.geometry.so3 import interpolate_poses, rotation_angle_deg
+from umi3d.sim.actor import actor_parser, start_actor
 from umi3d.sim.deploy.placement import DEFAULT_ARM, Placement, placement
 from umi3d.sim.deploy.track import ArmTrack
 from umi3d.sim.truth import read_tum
@@ -215,13 +215,7 @@ class Replayer:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m umi3d.sim.deploy.replay", description=__doc__.split("\n")[0])
-    p.add_argument("--scenario", required=True)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--t0-ns", type=int, default=0, help="unused: the rig clock comes from the run dir")
-    p.add_argument("--run-dir", type=Path, required=True)
-    p.add_argument("--router", required=True)
-    p.add_argument("--rig", default="wrist")
+    p = actor_parser("python -m umi3d.sim.deploy.replay", (__doc__ or "").split("\n")[0])
     p.add_argument("--robot", default="robot")
     p.add_argument("--arm", default=DEFAULT_ARM)
     p.add_argument("--truth", type=Path, required=True, help="the truth/ folder of a `umi3d sim export`")
@@ -231,13 +225,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--action-dt-s", type=float, default=0.05, help="the dataset's step")
     p.add_argument("--obs-latency-s", type=float, default=0.08, help="chunks are this much behind the rig")
     args = p.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname).1s %(name)s: %(message)s")
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    from umi3d.sim.operator import wait_for_clock
-
-    clock = wait_for_clock(args.run_dir, stop)
+    stop, clock = start_actor(args.run_dir)
     if clock is None:
         return 0 if stop.is_set() else 1
     r = Replayer(args, clock)
