@@ -9,6 +9,15 @@
 Each line says the device; with no GPU lent to this machine, GPU lines say so instead of a number.
 
     python benchmarks/policy.py [--runs 20] [--vit-runs 5] [--train-steps 30] [--threads 0]
+
+3. `--train-twin DATASET` (instead of 1 and 2): the acceptance run. Trains the small preset from scratch
+   on a twin dataset (`umi3d sim export` → `umi3d package`) for `--steps` (a few minutes on one core),
+   then reports the validation loss (first and last evaluation) and, for the training split, its first
+   episode and the validation split, the action error of the policy's denoised chunks beside the
+   recorded motion and the trivial baselines (zero motion, the mean chunk; and constant velocity), with
+   the ratios policy / baseline (`umi3d.train.evaluate`).
+
+    taskset -c 1 python benchmarks/policy.py --train-twin twin.zarr.zip --steps 1500 --threads 1
 """
 
 from __future__ import annotations
@@ -50,7 +59,8 @@ def emit(**fields) -> None:  # type: ignore[no-untyped-def]
 def model_config(preset: str, fps: float) -> ModelConfig:
     cfg = TrainConfig.load(preset)
     enc = cfg.encoder.model_copy(update={"pretrained": False})
-    layout = ObsLayout(**{**cfg.layout.model_dump(), "dataset_fps": fps})
+    hw = cfg.layout.image_hw or (224, 224)
+    layout = ObsLayout(**{**cfg.layout.model_dump(), "dataset_fps": fps, "image_hw": hw})
     return ModelConfig(layout=layout, encoder=enc, unet=cfg.unet, diffusion=cfg.diffusion)
 
 
@@ -137,15 +147,53 @@ def training(steps: int, workdir: Path) -> None:
     )  # fmt: skip
 
 
+def train_twin(dataset: Path, preset: str, steps: int, out: Path, samples: int, threads: int) -> None:
+    from umi3d.train.evaluate import evaluate_checkpoint
+    from umi3d.train.trainer import train
+
+    cfg = TrainConfig.load(preset)
+    cfg = cfg.model_copy(update={"max_steps": steps, "threads": threads or cfg.threads, "device": "cpu"})
+    summary = train(dataset, cfg, out, progress=False)
+    val, wall_s = summary["val"], summary["wall_s"]
+    emit(
+        bench="twin_training", dataset=str(dataset), preset=preset, device=device_name(),
+        steps=summary["steps"], wall_s=wall_s,
+        samples_per_s=round(summary["steps"] * cfg.batch_size / wall_s, 1),
+        val_loss_first=round(val[0]["val/loss"], 5), val_loss_first_step=val[0]["step"],
+        val_loss_last=round(val[-1]["val/loss"], 5), val_loss_last_step=val[-1]["step"],
+        val_loss_ratio_last_vs_first=round(val[-1]["val/loss"] / val[0]["val/loss"], 4),
+    )  # fmt: skip
+    report = evaluate_checkpoint(dataset, out / "checkpoints" / "latest", samples)
+    for split in ("train_episode", "train", "val"):
+        if split not in report:
+            continue
+        r = report[split]
+        ratios = {f"policy_vs_{b}_pos": round(r["policy"]["pos_mm_mean"] / r[b]["pos_mm_mean"], 3)
+                  for b in ("zero_motion", "mean_chunk", "constant_velocity")}  # fmt: skip
+        ratios |= {f"policy_vs_{b}_rot": round(r["policy"]["rot_deg_mean"] / r[b]["rot_deg_mean"], 3)
+                   for b in ("zero_motion", "mean_chunk", "constant_velocity")}  # fmt: skip
+        emit(bench="twin_action_error", split=split, step=report["step"], **r, **ratios)
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--runs", type=int, default=20, help="inferences per small-preset measurement")
     p.add_argument("--vit-runs", type=int, default=5, help="inferences per ViT-B/16 measurement")
     p.add_argument("--train-steps", type=int, default=30)
     p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: torch's default)")
+    p.add_argument("--train-twin", type=Path, metavar="DATASET", help="the acceptance run on a twin dataset")
+    p.add_argument("--preset", default="small_cpu", help="with --train-twin: the training preset or YAML")
+    p.add_argument("--steps", type=int, default=1500, help="with --train-twin: optimiser steps")
+    p.add_argument("--samples", type=int, default=64, help="with --train-twin: chunks denoised per split")
+    p.add_argument("--out", type=Path, help="with --train-twin: run folder (default: a temporary one)")
     args = p.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
+    if args.train_twin is not None:
+        with tempfile.TemporaryDirectory() as tmp:
+            out = args.out or Path(tmp) / "run"
+            train_twin(args.train_twin, args.preset, args.steps, out, args.samples, args.threads)
+        return 0
     torch.manual_seed(0)
     with torch.no_grad():
         latency("small_cpu", args.runs)

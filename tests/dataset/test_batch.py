@@ -56,6 +56,8 @@ def test_session_to_dataset(session, tmp_path):
             assert np.abs(ep["robot0_gripper_width"][:, 0] - t["width_m"][a:b]).max() < 1.5e-3
             assert ep["camera0_rgb"].shape == (b - a, 224, 224, 3)
         assert rb.attrs["umi3d"]["episodes"][2] == {"file": names[1], "frames": [28, 50]}
+        # The frame rate (20 Hz images) travels with the dataset: training reads it from there.
+        assert rb.attrs["umi3d"]["image_rate_hz"] == s["totals"]["image_rate_hz"] == pytest.approx(20.0)
 
 
 def test_interrupted_then_resumed_is_identical(session, tmp_path):

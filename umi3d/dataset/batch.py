@@ -170,9 +170,12 @@ def package_session(
     out_path = None
     bar = Progress("assemble", len(kept_runs), enabled=progress)
     if kept_runs and gripper is not None:
+        # Extra root attributes (UMI's loader reads only data/ and meta/); training takes the frame
+        # rate from image_rate_hz, which gives the policy's step times.
         attrs = {"umi3d": {"session": session.name, "config": config.model_dump(mode="json"),
                            "episodes": [{"file": n, "frames": list(s)} for n, s in kept_runs],
-                           "gripper_range_m": [gripper.min_width_m, gripper.max_width_m]}}  # fmt: skip
+                           "gripper_range_m": [gripper.min_width_m, gripper.max_width_m],
+                           "image_rate_hz": _image_rate_hz(arrays)}}  # fmt: skip
         output.parent.mkdir(parents=True, exist_ok=True)
         codecs = {"camera0_range_mm": numcodecs.Blosc("zstd", 5, numcodecs.Blosc.BITSHUFFLE)}
         with ReplayBufferWriter(
@@ -229,6 +232,16 @@ def _first_rig(session: Path, reports: dict) -> RigCalibration | None:
     return None
 
 
+def _image_rate_hz(arrays: dict) -> float | None:
+    """The median frame rate of the episodes' images, Hz."""
+    fps = [
+        (len(a["stamps_ns"]) - 1) / ((a["stamps_ns"][-1] - a["stamps_ns"][0]) / 1e9)
+        for a in arrays.values()
+        if len(a["stamps_ns"]) > 1
+    ]
+    return round(float(np.median(fps)), 3) if fps else None
+
+
 def _summary(session, output, reports, arrays, failures, gripper, gripper_note, out_path, config) -> dict:
     rows = []
     for name in sorted(set(reports) | set(failures)):
@@ -261,11 +274,6 @@ def _summary(session, output, reports, arrays, failures, gripper, gripper_note, 
             row |= {"status": "calibration", "why": gripper_note}
         rows.append(row)
     task = [r for r in rows if r.get("kind") == "task"]
-    fps = [
-        (len(a["stamps_ns"]) - 1) / ((a["stamps_ns"][-1] - a["stamps_ns"][0]) / 1e9)
-        for a in arrays.values()
-        if len(a["stamps_ns"]) > 1
-    ]
     totals = {
         "episodes": len(rows),
         "task_episodes": len(task),
@@ -275,7 +283,7 @@ def _summary(session, output, reports, arrays, failures, gripper, gripper_note, 
         "dataset_episodes": sum(len(r["segments"]) for r in task),
         "dataset_frames": sum(r["kept_frames"] for r in task),
         "demo_s": round(sum(r["duration_s"] for r in rows if "duration_s" in r), 3),
-        "image_rate_hz": round(float(np.median(fps)), 3) if fps else None,
+        "image_rate_hz": _image_rate_hz(arrays),
     }
     return {
         "session": str(session),

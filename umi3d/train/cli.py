@@ -21,7 +21,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-steps", type=int, help="override max_steps")
     p.add_argument("--max-minutes", type=float, help="override max_minutes")
     p.add_argument("--stop-after", type=int, help="checkpoint and stop at this step (resume continues it)")
-    p.add_argument("--dataset-fps", type=float, help="override layout.dataset_fps (UMI's GoPro data: 59.94)")
+    p.add_argument("--dataset-fps", type=float, help="the frame rate of a dataset that does not record it "
+                   "(UMI's GoPro data: 59.94); `umi3d package` datasets do")  # fmt: skip
     p.add_argument("--device", choices=["auto", "cpu", "cuda"], help="override device")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.add_argument("--evaluate", type=Path, metavar="CHECKPOINT", help="no training: the action error of a "
@@ -29,7 +30,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--samples", type=int, default=64, help="chunks denoised per split with --evaluate")
     args = p.parse_args(argv)
     if args.evaluate is not None:
-        from umi3d.train.metrics import evaluate_checkpoint
+        from umi3d.train.evaluate import evaluate_checkpoint
 
         print(json.dumps(evaluate_checkpoint(args.dataset, args.evaluate, args.samples)))
         return 0
@@ -50,6 +51,10 @@ def main(argv: list[str] | None = None) -> int:
     if not args.dataset.exists():
         print(f"umi3d train: {args.dataset} does not exist", file=sys.stderr)
         return 2
-    summary = train(args.dataset, cfg, args.out, args.resume, not args.quiet, args.stop_after)
+    try:
+        summary = train(args.dataset, cfg, args.out, args.resume, not args.quiet, args.stop_after)
+    except ValueError as e:  # the dataset and the settings disagree (frame rate, image size, too small)
+        print(f"umi3d train: {e}", file=sys.stderr)
+        return 2
     print(json.dumps(summary))
     return 0

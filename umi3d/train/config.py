@@ -18,10 +18,15 @@ PRESETS = Path(__file__).with_name("configs")
 
 
 class LayoutSettings(ObsLayout):
+    """ObsLayout with what the dataset tells left open: its frame rate and image size."""
+
     dataset_fps: float | None = Field(  # type: ignore[assignment]
         None,
         gt=0,
         description="frame rate of the dataset, Hz; None: from its attributes (umi3d.image_rate_hz)",
+    )
+    image_hw: tuple[int, int] | None = Field(  # type: ignore[assignment]
+        None, description="camera0_rgb size; None: the dataset's (set, it must match)"
     )
 
 
@@ -53,6 +58,9 @@ class TrainConfig(BaseModel):
     encoder_lr_scale: float = Field(0.1, gt=0, description="encoder lr factor when it is pretrained")
     warmup_steps: int = Field(2000, ge=0)
     start_pose_noise: float = Field(0.05, ge=0, description="UMI's noise on the episode start pose")
+    rotation_normalizer: Literal["identity", "range"] = Field(
+        "identity", description="rotations: identity (UMI) or range-normalised like positions"
+    )
 
     val_ratio: float = Field(0.05, ge=0, lt=1)
     seed: int = 42

@@ -22,6 +22,15 @@ from umi3d.dataset.replay_buffer import ReplayBuffer
 REQUIRED = (obs.IMAGE_KEY, obs.POS_KEY, obs.ROT_KEY, obs.WIDTH_KEY)
 
 
+def describe(path: str | Path) -> tuple[dict, tuple[int, int], int]:
+    """(root attributes, image size, episode count) of a UMI zip that has the keys training needs."""
+    with ReplayBuffer.open(path) as rb:
+        missing = [k for k in REQUIRED if k not in set(rb.keys())]
+        if missing:
+            raise ValueError(f"{path}: not a UMI dataset, missing data/{', data/'.join(missing)}")
+        return rb.attrs, tuple(rb[obs.IMAGE_KEY].shape[1:3]), len(rb.episode_ends)
+
+
 def val_mask(n_episodes: int, val_ratio: float, seed: int) -> np.ndarray:
     """UMI's `get_val_mask`: the same episodes for the same seed; at least one train and one val."""
     mask = np.zeros(n_episodes, dtype=bool)

@@ -79,37 +79,3 @@ def action_errors(
         "val/action_width_mm": float(e["width_mm"].mean()),
         "val/action_pos_mm_last": float(e["pos_mm"][:, -1].mean()),
     }
-
-
-def evaluate_checkpoint(dataset: Path, checkpoint: Path, samples: int = 64, seed: int = 42) -> dict:
-    """Action error of a checkpoint's EMA policy on the training and the validation episodes."""
-    from services.policy.model.checkpoint import load_policy
-    from umi3d.train.dataset import UmiSequenceDataset, val_mask
-
-    policy, meta = load_policy(checkpoint)
-    n_episodes = len(UmiSequenceDataset(dataset, policy.cfg.layout, train=False).episode_ends)
-    val_ratio = meta.get("val_ratio", 0.05)
-    mask = val_mask(n_episodes, val_ratio, meta.get("seed", seed))
-    out: dict = {"checkpoint": str(checkpoint), "step": meta.get("step")}
-    for split, episodes in (("train", ~mask), ("val", mask)):
-        if not episodes.any():
-            continue
-        data = UmiSequenceDataset(dataset, policy.cfg.layout, episodes, train=False)
-        pick = np.linspace(0, len(data) - 1, min(samples, len(data))).astype(int).tolist()
-        errors = [chunk_errors(policy, data, pick[i : i + 16]) for i in range(0, len(pick), 16)]
-        e = {k: np.concatenate([x[k] for x in errors]) for k in errors[0]}
-        out[split] = {
-            "samples": len(pick),
-            "pos_mm_mean": round(float(e["pos_mm"].mean()), 2),
-            "pos_mm_at_horizon": round(float(e["pos_mm"][:, -1].mean()), 2),
-            "rot_deg_mean": round(float(e["rot_deg"].mean()), 3),
-            "rot_deg_at_horizon": round(float(e["rot_deg"][:, -1].mean()), 3),
-            "width_mm_mean": round(float(e["width_mm"].mean()), 2),
-            "motion_mm_at_horizon": round(float(_motion_mm(data, pick)), 1),
-        }
-    return out
-
-
-def _motion_mm(data, pick: list[int]) -> float:  # type: ignore[no-untyped-def]
-    """How far the recorded TCP moves over a chunk (the scale the errors compare to)."""
-    return float(np.mean([np.linalg.norm(data.lowdim_sample(i)[obs.ACTION_KEY][-1, :3]) * 1e3 for i in pick]))

@@ -26,7 +26,7 @@ from services.policy.model.config import ModelConfig, ObsLayout
 from services.policy.model.ema import EMA
 from services.policy.model.policy import DiffusionPolicy
 from umi3d.train.config import TrainConfig
-from umi3d.train.dataset import UmiSequenceDataset, val_mask
+from umi3d.train.dataset import UmiSequenceDataset, describe, val_mask
 from umi3d.train.metrics import RunLog, action_errors
 from umi3d.train.state import load_train_state, save_train_state
 
@@ -60,14 +60,28 @@ def pick_device(choice: str) -> str:
     return choice
 
 
-def resolve_layout(cfg: TrainConfig, attrs: dict) -> ObsLayout:
-    fps = cfg.layout.dataset_fps or attrs.get("umi3d", {}).get("image_rate_hz")
+def resolve_layout(cfg: TrainConfig, attrs: dict, image_hw: tuple[int, int]) -> ObsLayout:
+    """The layout with the dataset's image size and frame rate. `umi3d package` records the rate in the
+    zip's root attributes (umi3d.image_rate_hz); `layout.dataset_fps` (`--dataset-fps`) is for datasets
+    that do not (UMI's own) and must agree with a recorded rate: a wrong rate times every action wrongly."""
+    if cfg.layout.image_hw is not None and tuple(cfg.layout.image_hw) != tuple(image_hw):
+        raise ValueError(
+            f"the dataset's images are {tuple(image_hw)}, layout.image_hw says {cfg.layout.image_hw}"
+        )
+    recorded = attrs.get("umi3d", {}).get("image_rate_hz")
+    given = cfg.layout.dataset_fps
+    if recorded and given and abs(given - recorded) > 0.01 * recorded:
+        raise ValueError(
+            f"the dataset was recorded at {recorded} Hz (attrs umi3d.image_rate_hz), but layout.dataset_fps "
+            f"(--dataset-fps) says {given} Hz"
+        )
+    fps = recorded or given
     if not fps:
         raise ValueError(
             "the dataset does not say its frame rate (attrs umi3d.image_rate_hz): set layout.dataset_fps "
-            "(UMI's GoPro datasets: 59.94)"
+            "or --dataset-fps (UMI's GoPro datasets: 59.94)"
         )
-    return ObsLayout(**{**cfg.layout.model_dump(), "dataset_fps": float(fps)})
+    return ObsLayout(**{**cfg.layout.model_dump(), "dataset_fps": float(fps), "image_hw": tuple(image_hw)})
 
 
 def epoch_batches(n: int, batch: int, seed: int, epoch: int, dist: Dist) -> list[list[int]]:
@@ -109,16 +123,16 @@ def train(
     torch.manual_seed(cfg.seed + dist.rank)
     np.random.seed(cfg.seed + dist.rank)
     out = Path(out)
-    probe = UmiSequenceDataset(dataset, ObsLayout(**{**cfg.layout.model_dump(), "dataset_fps": 1.0}))
-    layout = resolve_layout(cfg, probe.attrs)
-    mask = val_mask(len(probe.episode_ends), cfg.val_ratio, cfg.seed)
+    attrs, image_hw, n_episodes = describe(dataset)
+    layout = resolve_layout(cfg, attrs, image_hw)
+    mask = val_mask(n_episodes, cfg.val_ratio, cfg.seed)
     common = {"cache_images": cfg.cache_images, "seed": cfg.seed, "start_pose_noise": cfg.start_pose_noise,
               "val_ratio": cfg.val_ratio}  # fmt: skip
     train_set = UmiSequenceDataset(dataset, layout, ~mask, train=True, **common)
     val_set = UmiSequenceDataset(dataset, layout, mask, train=False, **common) if mask.any() else None
     if len(train_set) < cfg.batch_size * dist.world:
         raise ValueError(f"{dataset}: {len(train_set)} training samples, fewer than one batch")
-    normalizer = Normalizer.fit(train_set.lowdim_samples())
+    normalizer = Normalizer.fit(train_set.lowdim_samples(), cfg.rotation_normalizer)
     model_cfg = ModelConfig(layout=layout, encoder=cfg.encoder, unet=cfg.unet, diffusion=cfg.diffusion)
     policy = DiffusionPolicy(model_cfg, normalizer).to(device)
     ema = EMA(policy, cfg.ema.power, cfg.ema.inv_gamma, 0.0, cfg.ema.max_value)

@@ -3,6 +3,11 @@
 Range → [−1, 1] for positions and gripper widths, identity for rot6d (already in [−1, 1]) and images
 (`get_normalizer` in UMI's dataset). Statistics are over all samples and all time steps of a key.
 Dimensions with a range below 1e-7 are only centred (UMI's rule), so a constant never divides by zero.
+
+`rotation="range"` range-normalises the rotations too (action rot6d, observed axis-angles): a dataset
+whose wrist turns by a few degrees per chunk leaves rot6d within ±0.05 of the identity, where the
+loss barely sees it and the denoised rotation is noise (measured on a twin dataset: 1.3° error vs
+0.7° for not moving). The fitted scale and offset are stored either way, so a reader needs no rule.
 """
 
 from __future__ import annotations
@@ -57,13 +62,17 @@ class Normalizer:
         self._torch: dict[tuple[str, torch.device], tuple[torch.Tensor, torch.Tensor]] = {}
 
     @classmethod
-    def fit(cls, samples: dict[str, np.ndarray]) -> Normalizer:
-        """`samples[key]` is (N, T, D) or (N, D); rules by key as UMI's `get_normalizer`."""
+    def fit(cls, samples: dict[str, np.ndarray], rotation: str = "identity") -> Normalizer:
+        """`samples[key]` is (N, T, D) or (N, D); rules by key as UMI's `get_normalizer`; `rotation`:
+        "identity" (UMI) or "range" for the rotation keys."""
+        if rotation not in ("identity", "range"):
+            raise ValueError(f"rotation normaliser {rotation!r}: identity or range")
+        rot_field = identity_field if rotation == "identity" else range_field
         fields = {}
         for key, x in samples.items():
             x = np.asarray(x, dtype=float).reshape(-1, np.shape(x)[-1])
             if key == obs.ACTION_KEY:
-                pos, rot, width = range_field(x[:, :3]), identity_field(x[:, 3:9]), range_field(x[:, 9:])
+                pos, rot, width = range_field(x[:, :3]), rot_field(x[:, 3:9]), range_field(x[:, 9:])
                 fields[key] = Field(
                     np.concatenate([pos.scale, rot.scale, width.scale]),
                     np.concatenate([pos.offset, rot.offset, width.offset]),
@@ -72,7 +81,7 @@ class Normalizer:
             elif key.endswith("pos") or key.endswith("gripper_width"):
                 fields[key] = range_field(x)
             elif "rot_axis_angle" in key:
-                fields[key] = identity_field(x)
+                fields[key] = rot_field(x)
             else:
                 raise ValueError(f"no normalisation rule for {key!r}")
         return cls(fields)

@@ -6,6 +6,7 @@ One pydantic model, saved as JSON in every checkpoint, read by training and by t
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -53,7 +54,11 @@ class UNetConfig(_Strict):
 
 
 class DiffusionConfig(_Strict):
-    """diffusers' DDIMScheduler with UMI's settings; `input_perturb` is DDPM-IP's noise perturbation."""
+    """diffusers' DDIMScheduler with UMI's settings; `input_perturb` is DDPM-IP's noise perturbation.
+
+    `prediction_type`: what the U-Net regresses, the noise (`epsilon`, UMI) or the clean chunk (`sample`,
+    Diffusion Policy's other option).
+    """
 
     train_steps: int = 50
     inference_steps: int = 16
@@ -62,6 +67,7 @@ class DiffusionConfig(_Strict):
     beta_schedule: str = "squaredcos_cap_v2"
     clip_sample: bool = True
     input_perturb: float = 0.1
+    prediction_type: Literal["epsilon", "sample"] = "epsilon"
 
 
 class ModelConfig(_Strict):

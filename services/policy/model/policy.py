@@ -1,8 +1,9 @@
 """The diffusion policy: image encoder + low-dim obs → global condition; a U-Net denoises action chunks.
 
 Training noises the normalised action chunk at a random DDIM step (with DDPM-IP's input perturbation)
-and regresses the noise. Inference starts from Gaussian noise and runs `inference_steps` DDIM steps of
-diffusers' `DDIMScheduler` (UMI's settings: 50 training steps, squared-cosine betas, clipped samples).
+and regresses the noise (UMI) or the clean chunk (`prediction_type: sample`). Inference starts from
+Gaussian noise and runs `inference_steps` DDIM steps of diffusers' `DDIMScheduler` (UMI's settings: 50
+training steps, squared-cosine betas, clipped samples).
 Batches are dicts of tensors: obs keys (B, T, ...) as `services.policy.core.obs` builds them, `action`
 (B, H, 10) in physical units; normalisation happens here, with the normaliser fitted on the dataset.
 """
@@ -34,7 +35,7 @@ def make_scheduler(cfg: ModelConfig):  # type: ignore[no-untyped-def]
         clip_sample=d.clip_sample,
         set_alpha_to_one=True,
         steps_offset=0,
-        prediction_type="epsilon",
+        prediction_type=d.prediction_type,
     )
 
 
@@ -72,7 +73,8 @@ class DiffusionPolicy(nn.Module):
         steps = torch.randint(0, self.cfg.diffusion.train_steps, (len(target),), device=target.device)
         perturbed = noise + self.cfg.diffusion.input_perturb * torch.randn_like(noise)
         noisy = self.scheduler.add_noise(target, perturbed, steps)
-        return F.mse_loss(self.unet(noisy, steps, cond), noise)
+        truth = noise if self.cfg.diffusion.prediction_type == "epsilon" else target
+        return F.mse_loss(self.unet(noisy, steps, cond), truth)
 
     @torch.no_grad()
     def predict(
@@ -85,6 +87,6 @@ class DiffusionPolicy(nn.Module):
         x = torch.randn(shape, generator=generator, device=device).to(cond.device)
         self.scheduler.set_timesteps(self.cfg.diffusion.inference_steps)
         for t in self.scheduler.timesteps:
-            eps = self.unet(x, t.to(cond.device), cond)
-            x = self.scheduler.step(eps, t, x).prev_sample
+            out = self.unet(x, t.to(cond.device), cond)
+            x = self.scheduler.step(out, t, x).prev_sample
         return self.normalizer.unnormalize(obs.ACTION_KEY, x)

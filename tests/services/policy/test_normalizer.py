@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from services.policy.core import obs
@@ -32,3 +33,17 @@ def test_fit_rules_and_json_round_trip():
     assert isinstance(y, torch.Tensor)
     np.testing.assert_allclose(y.numpy(), a[:2], atol=1e-5)
     np.testing.assert_allclose(back.unnormalize(obs.ACTION_KEY, y).numpy(), action[:2], atol=1e-5)
+
+
+def test_range_rotation_normaliser_spreads_small_rotations():
+    # Wrist turns of a few degrees: rot6d stays within ±0.05 of the identity's [1, 0, 0, 0, 1, 0].
+    rng = np.random.default_rng(1)
+    action = np.tile([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.05], (50, 16, 1))
+    action[..., [4, 5, 6, 8]] += rng.uniform(-0.05, 0.05, (50, 16, 4))
+    action[..., :3] = rng.uniform(-0.1, 0.1, (50, 16, 3))
+    a = Normalizer.fit({obs.ACTION_KEY: action}, rotation="range").normalize(obs.ACTION_KEY, action)
+    np.testing.assert_allclose(a[..., [4, 5, 6, 8]].reshape(-1, 4).min(0), -1)
+    np.testing.assert_allclose(a[..., [4, 5, 6, 8]].reshape(-1, 4).max(0), 1)
+    np.testing.assert_allclose(a[..., [3, 7]], 0.0)  # the constant diagonal is only centred
+    with pytest.raises(ValueError, match="identity or range"):
+        Normalizer.fit({obs.ACTION_KEY: action}, rotation="std")
