@@ -25,9 +25,9 @@ class CanConfig(BaseModel):
 
 def open_bus(cfg: CanConfig) -> can.BusABC:
     if cfg.interface == "slcan":
-        return can.Bus(
-            interface="slcan", channel=cfg.channel, bitrate=cfg.bitrate, sleep_after_open=cfg.slcan_settle_s
-        )
+        from services.robot.drivers.slcan import SlcanBus  # python-can's reads a byte per system call
+
+        return SlcanBus(cfg.channel, cfg.bitrate, cfg.slcan_settle_s)
     if cfg.interface == "virtual":
         return can.Bus(interface="virtual", channel=cfg.channel, receive_own_messages=False)
     # The kernel owns the bitrate of a socketcan netdev (`ip link set can0 up type can bitrate 1000000`).
