@@ -1,10 +1,8 @@
 """IMU initialisation from a static start: gravity direction, gyro bias, and a gravity-aligned world.
 
 The world frame is the IMU pose at the end of the static window with z up (yaw = initial heading),
-as in UMI-3D. A static accelerometer measures f = b_a − R0ᵀ g: the sum, not its parts (FAST_LIO#143).
-So the accelerometer bias starts at zero and gravity at −R0 f (its magnitude is the measured |f|, not a
-nominal 9.81: at rest the predicted acceleration is then exactly zero); `lio.initial_covariance` keeps
-the two tied, so that once the rig turns the filter can tell them apart.
+as in UMI-3D. The accelerometer bias starts at zero: while static it cannot be told apart from gravity
+(FAST_LIO#143), the filter estimates it once the rig moves.
 """
 
 from __future__ import annotations
@@ -74,7 +72,7 @@ def initialise(samples: ImuSamples, params: LioParams) -> ImuInit:
     return ImuInit(
         R,
         gyro_mean,
-        np.array([0.0, 0.0, -norm]),
+        np.array([0.0, 0.0, -params.gravity_m_s2]),
         norm,
         acc_std,
         float(np.linalg.norm(gyro_mean)),

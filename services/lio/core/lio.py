@@ -43,23 +43,12 @@ class Estimate:
     points_world: np.ndarray
 
 
-def initial_covariance(
-    dim: int, R_world_imu: np.ndarray | None = None, acc_bias_var: float = 1e-3
-) -> np.ndarray:
+def initial_covariance(dim: int) -> np.ndarray:
     """P0 at the end of the static window. The world frame is defined by that pose, so pose and
-    velocity are nearly exact and the gyro bias was measured. The acc bias b_a is unknown, and the
-    static start measured only f = b_a − R0ᵀ g: an error δb_a in the bias comes with the gravity error
-    δg = R0 δb_a (a tilt of the world and a change of |g|). P0 holds that correlation; with
-    independent blocks (as in FAST-LIO) the filter could never move a bias error out of the initial
-    tilt, and it turns into a drifting acceleration as soon as the rig yaws."""
-    R0 = np.eye(3) if R_world_imu is None else np.asarray(R_world_imu, float)
+    velocity are nearly exact; the gyro bias was measured; the acc bias is unknown (≈ 3 cm/s²)."""
     P = np.zeros((dim, dim))
-    for block, var in ((ROT, 1e-6), (POS, 1e-8), (VEL, 1e-6), (BG, 1e-6)):
+    for block, var in ((ROT, 1e-6), (POS, 1e-8), (VEL, 1e-6), (BG, 1e-6), (BA, 1e-3), (GRAV, 1e-6)):
         P[block, block] = np.eye(3) * var
-    P[BA, BA] = np.eye(3) * acc_bias_var
-    P[GRAV, GRAV] = np.eye(3) * (acc_bias_var + 1e-8)  # R0 (σ² I) R0ᵀ, kept positive definite
-    P[GRAV, BA] = R0 * acc_bias_var
-    P[BA, GRAV] = P[GRAV, BA].T
     if dim == DIM_EXT:  # a factory extrinsic: ~0.5° and ~1 cm
         P[EXT_ROT, EXT_ROT], P[EXT_POS, EXT_POS] = np.eye(3) * 1e-4, np.eye(3) * 1e-4
     return P
@@ -178,7 +167,7 @@ class Lio:
             self.init_report.gyro_bias,
             self.T_imu_lidar,
         )
-        self.P = initial_covariance(self.dim, self.init_report.R_world_imu)
+        self.P = initial_covariance(self.dim)
         self.trajectory.start(self.x)
         return True
 

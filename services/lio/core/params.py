@@ -19,9 +19,7 @@ class LioParams(BaseModel):
     init_duration_s: float = Field(0.5, gt=0, le=10, description="static IMU window used for initialisation")
     init_max_gyro_rad_s: float = Field(0.05, gt=0, description="refuse to start if mean |ω| exceeds this")
     init_max_acc_std_m_s2: float = Field(0.3, gt=0, description="refuse to start if acc std exceeds this")
-    gravity_m_s2: float = Field(
-        9.81, gt=9, lt=10.5, description="nominal |g|: a static start must measure it within 5 %"
-    )
+    gravity_m_s2: float = Field(9.81, gt=9, lt=10.5, description="|g| used for the world frame")
 
     # IMU noise (per-sample variances, dt² convention). The MID-360's ICM-40609 datasheet densities at
     # 200 Hz (gyro 4.5 mdps/√Hz, acc 100 µg/√Hz; σ_c²·rate) times 10 for vibration and model error.
@@ -36,8 +34,10 @@ class LioParams(BaseModel):
     # Scan preprocessing.
     min_range_m: float = Field(0.3, ge=0, description="drop returns closer than this (gripper, hand)")
     max_range_m: float = Field(40.0, gt=0, description="drop returns farther than this")
-    downsample_m: float = Field(0.15, gt=0, description="voxel-grid filter before matching")
-    max_points: int = Field(3000, ge=100, description="cap on points per scan after downsampling")
+    # 0.1 m / 4000 points (was 0.15 m / 3000): sim room seed 1 ATE 1.03 -> 0.79 mm, corridor seed 0 worst
+    # 10 s drift 0.46 -> 0.22 m, for ~40 % more CPU per scan (still below KISS-ICP's).
+    downsample_m: float = Field(0.1, gt=0, description="voxel-grid filter before matching")
+    max_points: int = Field(4000, ge=100, description="cap on points per scan after downsampling")
 
     # Point noise model (VoxelMap eq. 1).
     range_std_m: float = Field(0.02, gt=0, description="1σ ranging error (MID-360: 2 cm)")
@@ -68,6 +68,7 @@ class LioParams(BaseModel):
     zupt: bool = Field(True, description="apply zero-velocity updates at detected rest")
     zupt_window_s: float = Field(0.5, gt=0, le=5, description="how long the rig must be still")
     zupt_max_acc_m_s2: float = Field(0.05, gt=0, description="limit on 50 ms means of world acceleration")
+    zupt_max_mean_acc_m_s2: float = Field(0.01, gt=0, description="limit on the window's mean world accel.")
     zupt_max_gyro_rad_s: float = Field(0.02, gt=0, description="limit on 50 ms means of the body rate")
     zupt_max_motion_m: float = Field(0.003, gt=0, description="LiDAR-observed displacement in the window")
     zupt_max_rot_deg: float = Field(0.1, gt=0, description="LiDAR-observed rotation in the window")

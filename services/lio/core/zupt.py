@@ -10,7 +10,10 @@ Stillness itself is the hard part. The IMU cannot tell rest from a glide at cons
 tail of a long, smooth move comes close: its acceleration fades faster than its velocity. So two tests
 must pass over the last `zupt_window_s`:
   IMU    the world-frame acceleration R(f − b_a) + g and the body rate, each averaged over 50 ms (white
-         noise out), stay below their limits all through the window;
+         noise out), stay below their limits all through the window, and the window's mean acceleration
+         (its velocity change) is ~0: a hand that starts to move slowly stays under the 50 ms limit for
+         a second or more (sim corridor seed 0: a ZUPT held through such a start zeroed 4 cm/s and bent
+         the acc bias; the walk that followed drifted 1.9 m);
   LiDAR  the scan-end poses in the window have not moved, in rotation and along every direction the
          LiDAR observes (in a corridor: across and up, not along).
 A false detection in a glide's tail costs at most the rest of that glide (centimetres), and the rest that
@@ -51,7 +54,11 @@ def imu_still(imu: ImuSamples, x: State, params: LioParams) -> bool:
     R_k = x.R @ so3.exp(phi)
     a_world = np.einsum("nij,nj->ni", R_k, imu.acc - x.ba) + x.g
     a = _moving_average(a_world, SMOOTH_SAMPLES)
-    return bool(np.max(np.linalg.norm(a, axis=1)) <= params.zupt_max_acc_m_s2)
+    if np.max(np.linalg.norm(a, axis=1)) > params.zupt_max_acc_m_s2:
+        return False
+    # A hand that starts to move slowly stays under the 50 ms limit for a second or more; its velocity
+    # change over the whole window (the mean acceleration, 10× less noisy) gives it away sooner.
+    return bool(np.linalg.norm(a_world.mean(0)) <= params.zupt_max_mean_acc_m_s2)
 
 
 class PoseHistory:

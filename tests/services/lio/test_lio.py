@@ -95,21 +95,19 @@ def test_corridor_is_flagged_degenerate_along_its_axis_and_held_by_the_imu(corri
     axis = np.array([e.quality.degenerate_direction for e in degenerate])
     assert np.all(np.abs(axis[:, 0]) > 0.95)  # world x is the corridor (the start faces along it)
     pos, _ = origin_aligned_error(corridor, est)
-    assert pos.max() < 0.02  # measured 2.9 mm
+    assert pos.max() < 0.02  # measured 2.5 mm
 
 
 def test_corridor_without_solution_remapping_drifts_more(corridor):
     # Without remapping the LiDAR's spurious axial information (plane-fit noise) steers the estimate
-    # along the axis. Since the static start sets |g| to the measured |f| and P0 ties the acc bias to
-    # gravity (imu_init, lio.initial_covariance) that costs less than it did (28 cm over these 5 s
-    # before, 5.9 cm now; ZUPT is not why: the walk never pauses), but it is still 20× the error with
-    # remapping (2.9 mm).
+    # along the axis: measured 43 cm over these 5 s against 2.5 mm with it (ZUPT changes neither: the
+    # walk never pauses).
     _, with_remap = run(corridor)
     _, without = run(corridor, params=LioParams(voxel_size_m=0.5, project_degenerate=False))
     pos_with, _ = origin_aligned_error(corridor, with_remap)
     pos_without, _ = origin_aligned_error(corridor, without)
-    assert pos_without.max() > 0.03
-    assert pos_without.max() > 5 * pos_with.max()
+    assert pos_without.max() > 0.2
+    assert pos_without.max() > 20 * pos_with.max()
 
 
 def test_online_extrinsic_estimation_corrects_a_wrong_rotation():

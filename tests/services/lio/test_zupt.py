@@ -34,6 +34,10 @@ def test_imu_stillness_needs_no_rotation_and_no_acceleration():
     assert not imu_still(window(lambda t: np.zeros(3), gyro=(0.0, 0.0, 0.05)), x, params)
     # A hand starting to move: 0.1 m/s² after a quarter of a second.
     assert not imu_still(window(lambda t: np.array([0.1 * (t > 0.25), 0.0, 0.0])), x, params)
+    # A slow start, 0.03 m/s² all through the window: under the 50 ms limit, caught by the window mean.
+    creep = window(lambda t: np.array([0.03, 0.0, 0.0]))
+    assert not imu_still(creep, x, params)
+    assert imu_still(creep, x, params.model_copy(update={"zupt_max_mean_acc_m_s2": 1.0}))
 
 
 def test_lidar_stillness_ignores_the_unobservable_direction():
