@@ -35,7 +35,7 @@ class LioParams(BaseModel):
     min_range_m: float = Field(0.3, ge=0, description="drop returns closer than this (gripper, hand)")
     max_range_m: float = Field(40.0, gt=0, description="drop returns farther than this")
     # 0.1 m / 4000 points (was 0.15 m / 3000): sim room seed 1 ATE 1.03 -> 0.79 mm, corridor seed 0 worst
-    # 10 s drift 0.46 -> 0.22 m, for ~40 % more CPU per scan (still below KISS-ICP's).
+    # 10 s drift 0.46 -> 0.22 m, for ~15-20 % more CPU per scan (still below KISS-ICP's).
     downsample_m: float = Field(0.1, gt=0, description="voxel-grid filter before matching")
     max_points: int = Field(4000, ge=100, description="cap on points per scan after downsampling")
 
