@@ -25,13 +25,18 @@ def main(argv: list[str] | None = None) -> int:
                    "(UMI's GoPro data: 59.94); `umi3d package` datasets do")  # fmt: skip
     p.add_argument("--device", choices=["auto", "cpu", "cuda"], help="override device")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--threads", type=int, help="torch CPU threads (override threads; --evaluate: default "
+                   "1: OpenMP threads waiting on busy cores make the small model ~100x slower)")  # fmt: skip
     p.add_argument("--evaluate", type=Path, metavar="CHECKPOINT", help="no training: the action error of a "
                    "checkpoint on the dataset's training and validation episodes (JSON)")  # fmt: skip
     p.add_argument("--samples", type=int, default=64, help="chunks denoised per split with --evaluate")
     args = p.parse_args(argv)
     if args.evaluate is not None:
+        import torch
+
         from umi3d.train.evaluate import evaluate_checkpoint
 
+        torch.set_num_threads(args.threads or 1)
         print(json.dumps(evaluate_checkpoint(args.dataset, args.evaluate, args.samples)))
         return 0
 
@@ -43,8 +48,9 @@ def main(argv: list[str] | None = None) -> int:
     except (FileNotFoundError, ValueError) as e:
         print(f"umi3d train: {e}", file=sys.stderr)
         return 2
-    update = {k: v for k, v in {"max_steps": args.max_steps, "max_minutes": args.max_minutes,
-                                "device": args.device}.items() if v is not None}  # fmt: skip
+    given = {"max_steps": args.max_steps, "max_minutes": args.max_minutes, "device": args.device,
+             "threads": args.threads}  # fmt: skip
+    update = {k: v for k, v in given.items() if v is not None}
     if args.dataset_fps:
         update["layout"] = cfg.layout.model_copy(update={"dataset_fps": args.dataset_fps})
     cfg = cfg.model_copy(update=update)
