@@ -107,7 +107,10 @@ def run_lio(data) -> dict:  # type: ignore[no-untyped-def]
             flags[f] = flags.get(f, 0) + 1
         if est.state is not None:
             stamps.append(est.stamp_ns), poses.append(est.state.T_world_lidar.tolist())
-    return {"stamps_ns": stamps, "poses": poses, "cpu_s": cpu, "time": "end", "flags": flags}
+    # What `umi3d lio run` writes: the same poses with the drift the ZUPTs revealed taken out.
+    offline = lio.drift.apply(np.array(stamps, np.int64), np.array(poses)).tolist()
+    return {"stamps_ns": stamps, "poses": poses, "poses_offline": offline, "cpu_s": cpu, "time": "end",
+            "flags": flags}  # fmt: skip
 
 
 def run_kiss_icp(data) -> dict:  # type: ignore[no-untyped-def]
@@ -261,6 +264,8 @@ def ratio_row(scenario: str, seed: int, rows: dict) -> dict | None:
         "best_peer": best["method"],
         "ate_vs_best_peer": rows["lio"]["ate_rmse_m"] / max(best["ate_rmse_m"], 1e-12),
     }
+    if "lio_offline" in rows:
+        ratio["offline_ate_vs_best_peer"] = rows["lio_offline"]["ate_rmse_m"] / max(best["ate_rmse_m"], 1e-12)
     if "kiss_icp" in rows:
         ratio["cpu_vs_kiss_icp"] = rows["lio"]["cpu_ms_per_scan"] / rows["kiss_icp"]["cpu_ms_per_scan"]
     return ratio
@@ -270,13 +275,13 @@ def worst_rows(scenario: str, per_seed: list[dict]) -> list[dict]:
     """Per method the worst value of every metric over the seeds, then ours against the targets."""
     out = []
     seeds = [r["seed"] for r in per_seed if r["method"] == "ratio"] or sorted({r["seed"] for r in per_seed})
-    for method in [*METHODS, "ratio"]:
+    for method in [*METHODS, "lio_offline", "ratio"]:
         rows = [r for r in per_seed if r["method"] == method and "error" not in r]
         if not rows:
             continue
         worst = {"scenario": scenario, "method": method, "worst_over_seeds": seeds}
         if method == "ratio":
-            for key in ("ate_vs_best_peer", "cpu_vs_kiss_icp"):
+            for key in ("ate_vs_best_peer", "offline_ate_vs_best_peer", "cpu_vs_kiss_icp"):
                 if all(key in r for r in rows):
                     worst[key] = max(r[key] for r in rows)
         else:
@@ -293,6 +298,9 @@ def worst_rows(scenario: str, per_seed: list[dict]) -> list[dict]:
         if scenario in DEGENERATE:
             targets["drift_first_10s_le_0.2m"] = ours.get("drift_first_10s_m", np.inf) <= TARGET_DRIFT_10S_M
             targets["drift_10s_max_le_0.2m"] = ours["drift_10s_max_m"] <= TARGET_DRIFT_10S_M
+            offline = next((r for r in out if r["method"] == "lio_offline"), None)
+            if offline is not None:
+                targets["offline_drift_10s_max_le_0.2m"] = offline["drift_10s_max_m"] <= TARGET_DRIFT_10S_M
         else:
             targets["ate_le_1cm"] = ours["ate_rmse_m"] <= TARGET_ATE_M
             if ratio is not None:
@@ -340,6 +348,13 @@ def main(argv: list[str] | None = None) -> int:
                 rows[method] = row
                 per_seed.append(row)
                 print(json.dumps(row), flush=True)
+                if "poses_offline" in result:  # ours as `umi3d lio run` writes it (same run, same CPU)
+                    offline = {**result, "poses": result["poses_offline"]}
+                    off = {**row, "method": f"{method}_offline"}
+                    off.update(metrics(data, offline, scenario in DEGENERATE))
+                    rows[off["method"]] = off
+                    per_seed.append(off)
+                    print(json.dumps(off), flush=True)
             ratio = ratio_row(scenario, seed, rows)
             if ratio is not None:
                 per_seed.append(ratio)

@@ -97,16 +97,22 @@ def run_episode(
     out.mkdir(parents=True, exist_ok=True)
     tracked = [i for i, q in enumerate(qualities) if "initialising" not in q.flags]
     t_scan = np.array([scan_t[i] for i in tracked], np.int64)
-    write_tum(out / "trajectory.tum", t_scan, lio.trajectory.T_world(frames["lidar"], t_scan))
+
+    def world(frame: str, t_ns: np.ndarray) -> np.ndarray:
+        # Offline we may look back: the axial drift each ZUPT revealed is taken out (core/drift.py).
+        T = lio.trajectory.T_world(frames[frame], t_ns)
+        return lio.drift.apply(t_ns, T) if params.remove_zupt_drift else T
+
+    write_tum(out / "trajectory.tum", t_scan, world("lidar", t_scan))
     write_quality_csv(out / "quality.csv", scan_t, qualities)
     # Camera rows: every image at its own time (or every scan end if the episode has no images).
     t_cam = np.array(image_ns if image_ns else t_scan, np.int64)
-    T_cam = lio.trajectory.T_world(frames["camera"], t_cam) if len(t_cam) else np.zeros((0, 4, 4))
+    T_cam = world("camera", t_cam) if len(t_cam) else np.zeros((0, 4, 4))
     lost, initialised = _camera_flags(t_cam, np.array(scan_t, np.int64), qualities, lio)
     write_camera_csv(out / "camera_trajectory.csv", t_cam, T_cam, lost, initialised)
     # The TCP at the same (trustworthy) image times, for the dataset's end-effector poses.
     ok = ~lost
-    write_tum(out / "tcp_trajectory.tum", t_cam[ok], lio.trajectory.T_world(frames["tcp"], t_cam[ok]))
+    write_tum(out / "tcp_trajectory.tum", t_cam[ok], world("tcp", t_cam[ok]))
     flags: dict[str, int] = {}
     for q in qualities:
         for f in q.flags:
@@ -119,6 +125,7 @@ def run_episode(
         "flags": dict(sorted(flags.items())),
         "camera_rows": len(t_cam),
         "camera_rows_lost": int(lost.sum()),
+        "zupt_drift_ramps": len(lio.drift.ramps) if params.remove_zupt_drift else 0,
         "imu_init": None
         if init is None
         else {
@@ -128,11 +135,7 @@ def run_episode(
             "samples": init.n_samples,
         },
         "path_length_m": float(
-            np.sum(
-                np.linalg.norm(
-                    np.diff(lio.trajectory.T_world(frames["lidar"], t_scan)[:, :3, 3], axis=0), axis=1
-                )
-            )
+            np.sum(np.linalg.norm(np.diff(world("lidar", t_scan)[:, :3, 3], axis=0), axis=1))
         )
         if len(t_scan) > 1
         else 0.0,

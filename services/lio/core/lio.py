@@ -17,6 +17,7 @@ import numpy as np
 from schemas import PoseQuality
 from services.lio.core.covariance import sensor_covariance, world_covariance
 from services.lio.core.deskew import constant_velocity_segment, deskew
+from services.lio.core.drift import DriftCorrection
 from services.lio.core.eskf import iterated_update
 from services.lio.core.imu_buffer import ImuBuffer
 from services.lio.core.imu_init import ImuInit, initialise
@@ -91,6 +92,7 @@ class Lio:
         self.dim = DIM_EXT if params.estimate_extrinsic else DIM
         self.history = PoseHistory()
         self.still = False  # whether the last scan got a zero-velocity update
+        self.drift = DriftCorrection()  # offline: the axial drift the ZUPTs revealed (drift.py)
 
     # ---- inputs -----------------------------------------------------------------------------------
     def add_imu(self, t_ns: int, gyro, acc) -> bool:
@@ -121,6 +123,8 @@ class Lio:
                 x = self._with_velocity(x)
             quality = assess(result, x_prior, self.params, float(np.linalg.norm(segment.omega[-1])))
             self.still = self.use_imu and self.params.zupt and self._is_still(x, result.weak)
+            if self.use_imu:
+                self.drift.observe(x.stamp_ns, self.still, x.v, result.weak)
             if self.still:
                 x, P = zero_velocity_update(x, P, self.params.zupt_vel_std_m_s)
             if not {"diverged", "jump", "lost"} & set(quality.flags):  # a bad pose never enters the map

@@ -72,6 +72,7 @@ class LioParams(BaseModel):
     zupt_max_gyro_rad_s: float = Field(0.02, gt=0, description="limit on 50 ms means of the body rate")
     zupt_max_motion_m: float = Field(0.003, gt=0, description="LiDAR-observed displacement in the window")
     zupt_max_rot_deg: float = Field(0.1, gt=0, description="LiDAR-observed rotation in the window")
+    remove_zupt_drift: bool = Field(True, description="offline: take back the axial drift ZUPTs reveal")
     zupt_vel_std_m_s: float = Field(0.01, gt=0, description="1σ of the v = 0 measurement, per scan")
 
     # Quality flags.
