@@ -90,7 +90,7 @@ def test_presets_load_and_bad_config_is_reported(tmp_path, capsys):
 
 def test_a_short_run_drives_the_validation_loss_down(dataset_zip, tmp_path):
     # The loss of fixed validation noise on held-out episodes, before and after 40 steps.
-    diffusion = {**TINY["diffusion"], "prediction_type": "sample"}  # as the small CPU preset
+    diffusion = {**TINY["diffusion"], "prediction_type": "sample"}  # the small CPU preset's regression target
     cfg = tiny_config(max_steps=40, val_every_steps=5, val_action_samples=0, checkpoint_every_steps=40,
                       diffusion=diffusion)  # fmt: skip
     summary = train(dataset_zip, cfg, tmp_path / "run", progress=False)
