@@ -11,13 +11,13 @@ Each line says the device; with no GPU lent to this machine, GPU lines say so in
     python benchmarks/policy.py [--runs 20] [--vit-runs 5] [--train-steps 30] [--threads 0]
 
 3. `--train-twin DATASET` (instead of 1 and 2): the acceptance run. Trains the small preset from scratch
-   on a twin dataset (`umi3d sim export` → `umi3d package`) for `--steps` (a few minutes on one core),
-   then reports the validation loss (first and last evaluation) and, for the training split, its first
-   episode and the validation split, the action error of the policy's denoised chunks beside the
-   recorded motion and the trivial baselines (zero motion, the mean chunk; and constant velocity), with
-   the ratios policy / baseline (`umi3d.train.evaluate`).
+   on a twin dataset (`umi3d sim export` → `umi3d package`) for `--steps` (default: the preset's;
+   small_cpu: 3000, 7 min on one core), then reports the validation loss (first and last evaluation)
+   and, for the training split, its first episode and the validation split, the action error of the
+   policy's denoised chunks beside the recorded motion and the trivial baselines (zero motion, the mean
+   chunk; and constant velocity), with the ratios policy / baseline (`umi3d.train.evaluate`).
 
-    taskset -c 1 python benchmarks/policy.py --train-twin twin.zarr.zip --steps 1500 --threads 1
+    taskset -c 1 python benchmarks/policy.py --train-twin twin.zarr.zip --threads 1
 """
 
 from __future__ import annotations
@@ -147,12 +147,13 @@ def training(steps: int, workdir: Path) -> None:
     )  # fmt: skip
 
 
-def train_twin(dataset: Path, preset: str, steps: int, out: Path, samples: int, threads: int) -> None:
+def train_twin(dataset: Path, preset: str, steps: int | None, out: Path, samples: int, threads: int) -> None:
     from umi3d.train.evaluate import evaluate_checkpoint
     from umi3d.train.trainer import train
 
     cfg = TrainConfig.load(preset)
-    cfg = cfg.model_copy(update={"max_steps": steps, "threads": threads or cfg.threads, "device": "cpu"})
+    update = {"max_steps": steps or cfg.max_steps, "threads": threads or cfg.threads, "device": "cpu"}
+    cfg = cfg.model_copy(update=update)
     summary = train(dataset, cfg, out, progress=False)
     val, wall_s = summary["val"], summary["wall_s"]
     emit(
@@ -183,7 +184,7 @@ def main() -> int:
     p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: torch's default)")
     p.add_argument("--train-twin", type=Path, metavar="DATASET", help="the acceptance run on a twin dataset")
     p.add_argument("--preset", default="small_cpu", help="with --train-twin: the training preset or YAML")
-    p.add_argument("--steps", type=int, default=1500, help="with --train-twin: optimiser steps")
+    p.add_argument("--steps", type=int, help="with --train-twin: optimiser steps (default: the preset's)")
     p.add_argument("--samples", type=int, default=64, help="with --train-twin: chunks denoised per split")
     p.add_argument("--out", type=Path, help="with --train-twin: run folder (default: a temporary one)")
     args = p.parse_args()
