@@ -9,7 +9,9 @@ works without them (see the dataflow note), and browser tests must block every n
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -49,6 +51,9 @@ class WebViewer:
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
             env={**os.environ, "RERUN_ANALYTICS": "0"},
+            # `python -m rerun` runs the native binary as its child: stop the whole group, or the binary
+            # outlives us (found orphaned after the test suite).
+            start_new_session=True,
         )
         _wait_for_port(grpc_port, self.proc)
 
@@ -63,12 +68,14 @@ class WebViewer:
         )
 
     def close(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(self.proc.pid, signal.SIGTERM)
+        try:
+            self.proc.wait(10)
+        except subprocess.TimeoutExpired:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(self.proc.pid, signal.SIGKILL)
+            self.proc.wait()
 
 
 def _wait_for_port(port: int, proc: subprocess.Popen, timeout_s: float = 30.0) -> None:  # type: ignore[type-arg]

@@ -85,6 +85,9 @@ def test_live_viewer_shows_the_streams_and_serves_on_loopback_only(tmp_path: Pat
         proc.wait(30)
         log.close()
     assert proc.returncode == 0, (tmp_path / "viewer.log").read_text()
+    # The rerun server (a native binary under a Python wrapper) went with the viewer.
+    out = subprocess.run(["ss", "-ltnH"], capture_output=True, text=True, check=True).stdout
+    assert not any(a in out.split() for a in wanted), out
     got = entities(rrd)
     for entity, column in {
         "/world/lidar": "Transform3D:translation",
