@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import os
 import sys
 import time
@@ -208,7 +209,9 @@ def main(argv: list[str]) -> int:
     if args.jobs > 1 and len(jobs) > 1:
         for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
             os.environ.setdefault(var, "1")  # one core per episode; BLAS threads would fight over them
-        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        # Spawned, not forked: a fork copies locks that other threads hold and a worker can hang on one.
+        spawn = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=args.jobs, mp_context=spawn) as pool:
             results = list(pool.map(_worker, jobs))
     else:
         results = [_worker(j) for j in jobs]

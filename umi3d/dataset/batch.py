@@ -14,6 +14,7 @@ run followed by a rerun gives the same bytes as one uninterrupted run. Inputs ar
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
 import sys
 import time
@@ -131,7 +132,9 @@ def package_session(
     if jobs > 1 and len(args) > 1:
         for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
             os.environ.setdefault(var, "1")  # one core per episode
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
+        # Spawned, not forked: a fork copies the locks other threads of this process hold at that moment
+        # (frame pools, a bus, torch) and a worker can wait on one forever.
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
             # Longest first, so a long episode does not start last and leave the other cores idle.
             largest_first = sorted(args, key=lambda a: -a[0].stat().st_size)
             names = {pool.submit(_work, a): a[0].name for a in largest_first}
