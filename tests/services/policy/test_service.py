@@ -61,6 +61,9 @@ def server(recorded):  # type: ignore[no-untyped-def]
     proc = subprocess.Popen([
         sys.executable, "-m", "services.policy", "--rig", RIG, "--checkpoint", str(ckpt),
         "--rig-calibration", str(rig), "--device", "cpu", "--replan-steps", "1", "--health-period-s", "0.2",
+        # Parity needs the state at each image's own time, which this test always sends: wait for it
+        # however busy the host (the 20 ms default then holds a 10 ms older state: a real, smaller error).
+        "--state-wait-ms", "5000",
         "--bus.connect", json.dumps([f"tcp/127.0.0.1:{port}"]),
     ], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)  # fmt: skip
     try:
