@@ -144,3 +144,17 @@ def make_sequence(
     gyro = gyro + rng.normal(0, gyro_std, gyro.shape)
     f = f + rng.normal(0, acc_std, f.shape)
     return Sequence(clouds, t0_ns + np.round(ti * 1e9).astype(np.int64), gyro, f, motion, scan_ns)
+
+
+def scans_with_imu(lio, seq: Sequence, use_imu: bool = True):  # type: ignore[no-untyped-def]
+    """Feed `lio` each scan's IMU samples (to 5 ms past its end), then yield the scan for the caller to
+    step: the order the live service guarantees."""
+    from services.lio.core import Scan
+
+    j = 0
+    for cloud in seq.clouds:
+        scan = Scan.from_cloud(cloud)
+        while use_imu and j < len(seq.imu_t_ns) and seq.imu_t_ns[j] <= scan.end_ns + 5_000_000:
+            lio.add_imu(int(seq.imu_t_ns[j]), seq.gyro[j], seq.acc[j])
+            j += 1
+        yield scan

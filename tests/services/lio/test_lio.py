@@ -6,8 +6,7 @@ import pytest
 from services.lio.core.imu_init import ImuInitError
 from services.lio.core.lio import Lio
 from services.lio.core.params import LioParams
-from services.lio.core.preprocess import Scan
-from tests.services.lio.synthetic import T_IMU_LIDAR, Motion, make_sequence
+from tests.services.lio.synthetic import T_IMU_LIDAR, Motion, make_sequence, scans_with_imu
 from umi3d.geometry import so3
 
 
@@ -22,12 +21,8 @@ SPARSE = LioParams(voxel_size_m=0.5)
 
 def run(seq, use_imu=True, params=None):
     lio = Lio(params or SPARSE, T_IMU_LIDAR, use_imu=use_imu)
-    j, out = 0, []
-    for cloud in seq.clouds:
-        scan = Scan.from_cloud(cloud)
-        while use_imu and j < len(seq.imu_t_ns) and seq.imu_t_ns[j] <= scan.end_ns + 5_000_000:
-            lio.add_imu(int(seq.imu_t_ns[j]), seq.gyro[j], seq.acc[j])
-            j += 1
+    out = []
+    for scan in scans_with_imu(lio, seq, use_imu):
         assert lio.ready_for(scan)
         out.append(lio.step(scan))
     return lio, out
@@ -118,12 +113,7 @@ def test_online_extrinsic_estimation_corrects_a_wrong_rotation():
 
     def final_error(estimate: bool) -> tuple[float, float]:
         lio = Lio(SPARSE.model_copy(update={"estimate_extrinsic": estimate}), wrong)
-        j = 0
-        for cloud in seq.clouds:
-            scan = Scan.from_cloud(cloud)
-            while j < len(seq.imu_t_ns) and seq.imu_t_ns[j] <= scan.end_ns + 5_000_000:
-                lio.add_imu(int(seq.imu_t_ns[j]), seq.gyro[j], seq.acc[j])
-                j += 1
+        for scan in scans_with_imu(lio, seq):
             lio.step(scan)
         E = so3.inv_T(T_IMU_LIDAR) @ lio.x.T_imu_lidar
         return float(np.degrees(np.linalg.norm(so3.log(E[:3, :3])))), float(np.linalg.norm(E[:3, 3]))

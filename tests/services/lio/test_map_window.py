@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from services.lio.core import Lio, LioParams, Scan
+from services.lio.core import Lio, LioParams
 from services.lio.core.voxel_map import VoxelMap
-from tests.services.lio.synthetic import T_IMU_LIDAR, Motion, make_sequence
+from tests.services.lio.synthetic import T_IMU_LIDAR, Motion, make_sequence, scans_with_imu
 
 PARAMS = LioParams(voxel_size_m=0.5)
 
@@ -50,12 +50,8 @@ def run_walk(params: LioParams) -> tuple[list[int], list[float], Lio]:
         duration_s=8.0, points=1500, scene="corridor", motion=Motion(aggressive=0.2, walk_m_s=1.5), seed=5
     )
     lio = Lio(params, T_IMU_LIDAR)
-    voxels, errors, j = [], [], 0
-    for cloud in seq.clouds:
-        scan = Scan.from_cloud(cloud)
-        while j < len(seq.imu_t_ns) and seq.imu_t_ns[j] <= scan.end_ns + 5_000_000:
-            lio.add_imu(int(seq.imu_t_ns[j]), seq.gyro[j], seq.acc[j])
-            j += 1
+    voxels, errors = [], []
+    for scan in scans_with_imu(lio, seq):
         est = lio.step(scan)
         if est.state is not None:
             voxels.append(sum(layer.n for layer in lio.map.layers))

@@ -2,12 +2,12 @@
 
 import numpy as np
 
-from services.lio.core import Lio, LioParams, Scan
+from services.lio.core import Lio, LioParams
 from services.lio.core.imu_buffer import ImuSamples
 from services.lio.core.lio import initial_covariance
 from services.lio.core.state import DIM, VEL, State
 from services.lio.core.zupt import PoseHistory, imu_still, zero_velocity_update
-from tests.services.lio.synthetic import T_IMU_LIDAR, Motion, make_sequence
+from tests.services.lio.synthetic import T_IMU_LIDAR, Motion, make_sequence, scans_with_imu
 from umi3d.geometry import so3
 
 G = np.array([0.0, 0.0, -9.81])
@@ -64,12 +64,8 @@ def test_lio_applies_zero_velocity_updates_only_while_the_rig_rests():
     motion = Motion(static_s=2.0)
     seq = make_sequence(duration_s=4.0, points=1500, motion=motion, gyro_std=1e-3, acc_std=0.014)
     lio = Lio(LioParams(voxel_size_m=0.5), T_IMU_LIDAR)
-    still, j = [], 0
-    for cloud in seq.clouds:
-        scan = Scan.from_cloud(cloud)
-        while j < len(seq.imu_t_ns) and seq.imu_t_ns[j] <= scan.end_ns + 5_000_000:
-            lio.add_imu(int(seq.imu_t_ns[j]), seq.gyro[j], seq.acc[j])
-            j += 1
+    still = []
+    for scan in scans_with_imu(lio, seq):
         est = lio.step(scan)
         if est.state is not None:
             t = (est.stamp_ns - seq.clouds[0].stamp_ns) * 1e-9
