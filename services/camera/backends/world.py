@@ -93,7 +93,7 @@ class WorldSource:
             if self._conn.poll(_POLL_S):
                 try:
                     return self._conn.recv()
-                except EOFError:
+                except (EOFError, OSError):  # the child is gone (a close() racing this render resets it)
                     break
             if not self._child.is_alive():
                 break
