@@ -36,7 +36,11 @@ def test_faults_are_counted_service_survives_and_drift_is_found_after_60_s(rig: 
     rig.start_service("sync", "--port", str(rig.run_dir / "stm32"))
     rig.wait_alive("sync")
     faults = [a for f in FAULTS for a in ("--fault", f)]
-    model = rig.start_twin("--drift-ppm", str(DRIFT_PPM), *faults, t0_ns=time.time_ns() + 2_500_000_000)
+    # PPS edges fall on whole rig seconds, so the world's start sets their phase: put them at x.5 s of
+    # world time. Then each byte fault lands on a trigger frame and only miss_pps removes a PPS (with a
+    # random phase a fault hit a PPS frame about one run in seven: missed_pps 2 or 3).
+    t0_ns = (time.time_ns() + 2_500_000_000) // 1_000_000_000 * 1_000_000_000 + 1_500_000_000
+    model = rig.start_twin("--drift-ppm", str(DRIFT_PPM), *faults, t0_ns=t0_ns)
     opened = health.wait_for(lambda h: h.values.get("port_opens", 0) >= 1, timeout=30.0)
     first_fault_host_ns = model.host_from_rig(model.rig_t0_ns + round(FIRST_FAULT_S * 1e9))
     assert opened and opened[0].header.stamp_ns < first_fault_host_ns - 1_000_000_000, (
