@@ -7,11 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.fixtures.shared_data import SHARED_DATA
 from umi3d.geometry import so3
 from umi3d.geometry.camera import KannalaBrandt
-
-# ../shared/data next to the repository (on CI machines too); the files stay there because most are GPL.
-SHARED_DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
 
 # The UMI-3D lens (official-umi3d.md §3.6, fx ≠ fy) as the truth of synthetic tests.
 UMI3D_LENS = KannalaBrandt(396.11, 395.18, 668.36, 477.48, (-0.01743796, 0.0082378, -0.01465171, 0.00525416))

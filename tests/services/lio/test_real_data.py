@@ -19,9 +19,10 @@ from services.lio.core.preprocess import Scan, downsample
 from services.lio.core.propagation import Segment
 from services.lio.core.state import State
 from services.lio.core.voxel_map import VoxelMap
+from tests.fixtures.shared_data import SHARED_DATA
 from umi3d.geometry import so3
 
-DATA = Path(__file__).resolve().parents[3] / ".." / "shared" / "data"
+DATA = SHARED_DATA
 NEWER = DATA / "gtsam_points-testdata" / "newer_06"
 PAIR = DATA / "small_gicp-pair"
 
