@@ -6,6 +6,10 @@
    from publish to the first CAN joint command computed from the chunk, and from the observation's
    capture stamp. Peer: UMI's one-waypoint-per-tick ingestion (each waypoint a separate command),
    where a 16-step chunk is complete only after 16 ticks.
+3. Feedback age while the policy asks for a pose out of reach: the ARX twin in its own process over SLCAN
+   on a Unix socket (as `umi3d up deploy --sim` runs it), our loop (IK budget per tick, a yield after
+   every tick) against a peer loop that solves IK to 50 iterations and sleeps only when early. The peer's
+   control thread keeps the GIL from the CAN reader and the arm looks lost (`arm_loss_s` is 60 ms).
 
     python benchmarks/robot.py [--seconds 5] [--chunks 30]
 """
@@ -158,6 +162,79 @@ def latency(n_chunks: int) -> list[dict]:
     ]
 
 
+def starvation(seconds: float) -> list[dict]:
+    import subprocess
+    import tempfile
+
+    from services.robot.drivers.canbus import CanConfig, open_bus
+
+    out = []
+    arm = arm_spec("arx_l5")
+    for name, iterations, min_yield in (("ours", 10, None), ("peer", 50, 0.0)):
+        with tempfile.TemporaryDirectory() as tmp:
+            sock = Path(tmp) / "can.sock"
+            twin = subprocess.Popen(
+                [sys.executable, "-m", "services.robot.twin", "--arm", "arx_l5", "--socket", str(sock)],
+                stdout=subprocess.PIPE, text=True, cwd=Path(__file__).resolve().parents[1],
+            )  # fmt: skip
+            assert twin.stdout is not None and twin.stdout.readline().startswith("ready")
+            clock = RigClock()
+            driver = make_driver(arm, open_bus(CanConfig(interface="slcan", channel=f"unix:{sock}"))).start()
+            settings = ControllerSettings(watchdog_ns=10**10, servo_ik_iterations=iterations)
+            refused: list[str] = []
+            controller = Controller(arm, settings, lambda reason, _, refused=refused: refused.append(reason))
+            ages: list[float] = []
+
+            def on_tick(now: int, _out, driver=driver, ages=ages) -> None:  # type: ignore[no-untyped-def]
+                fb = driver.feedback()
+                if fb is not None:
+                    ages.append((time.monotonic_ns() - fb.stamp_mono_ns) / 1e6)
+
+            kw = {} if min_yield is None else {"min_yield_s": min_yield}
+            loop = ControlLoop(controller, driver, clock, on_tick=on_tick, **kw).start()
+            time.sleep(0.5)  # feedback flowing, arm held
+            far = np.array([1.2, 0.0, 0.4])  # twice the L5's reach
+            loop.submit(_hold_chunk(arm, clock.now_ns(), far, seconds))
+            time.sleep(seconds)
+            loop.stop()
+            driver.close()
+            twin.terminate()
+            twin.wait(timeout=5)
+            a = np.array(ages[len(ages) // 10 :])
+            out.append(
+                {
+                    "metric": "feedback_age_ms_out_of_reach_target",
+                    "loop": f"{name}: IK {iterations} iterations/tick"
+                    + (", yield every tick" if min_yield is None else ", sleep only when early"),
+                    "ticks": int(len(a)),
+                    "p50": float(np.median(a)),
+                    "p99": float(np.percentile(a, 99)),
+                    "max": float(a.max()),
+                    "over_arm_loss_60ms": int(np.sum(a > 60)),
+                    "ik_failed": refused.count("ik_failed"),
+                }
+            )
+    out.append({"metric": "feedback_age_max_ratio", "ours_over_peer": out[0]["max"] / out[1]["max"]})
+    return out
+
+
+def _hold_chunk(arm, now_ns: int, position: np.ndarray, seconds: float) -> ActionChunk:  # type: ignore[no-untyped-def]
+    from scipy.spatial.transform import Rotation
+
+    from schemas import Header
+
+    k = int(seconds * 20) + 2
+    R0 = Rotation.from_matrix(arm.fk(arm.q_home)[:3, :3]).as_rotvec()
+    return ActionChunk(
+        header=Header(stamp_ns=now_ns),
+        obs_stamp_ns=now_ns,
+        stamps_ns=now_ns + np.arange(k, dtype=np.int64) * 50_000_000,
+        eef_pos=np.tile(position, (k, 1)),
+        eef_rot_axis_angle=np.tile(R0, (k, 1)),
+        gripper_width=np.full(k, 0.03),
+    )
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--seconds", type=float, default=5.0)
@@ -166,7 +243,7 @@ def main() -> None:
     import os
 
     print(json.dumps({"metric": "machine", "load_avg_1m": os.getloadavg()[0], "cpus": os.cpu_count()}))
-    for row in jitter(args.seconds) + latency(args.chunks):
+    for row in jitter(args.seconds) + latency(args.chunks) + starvation(args.seconds):
         print(json.dumps(row), flush=True)
 
 

@@ -3,7 +3,11 @@
 Inputs arrive on zenoh threads and are queued; the loop takes *all* of them at the start of a tick, so a
 chunk is ingested as one message in one tick (UMI's controllers take one waypoint per tick, which hides
 65–85 ms of latency behind a 16-step chunk at 200 Hz; robot-can.md §4.2). Ticks run on absolute
-monotonic deadlines, so a late tick does not shift the ones after it.
+monotonic deadlines, so a late tick does not shift the ones after it. Every tick ends with a sleep, at
+least `MIN_YIELD_S` even when late: a thread that only drops the GIL for short calls (numpy's linalg,
+each CAN write) keeps it from the CAN reader indefinitely, because a waiting thread asks for a switch
+only after 5 ms without one (CPython's GIL; bpo-7946). Seen as 60 ms `arm_lost` spans with the arm
+answering on time.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from services.robot.core.controller import ArmOutput, Controller
 from services.robot.drivers.base import ArmDriver
 
 log = logging.getLogger(__name__)
+MIN_YIELD_S = 0.0002
 
 
 class PeriodStats:
@@ -59,8 +64,10 @@ class ControlLoop:
         clock: RigClock,
         rate_hz: float = 200.0,
         on_tick: Callable[[int, ArmOutput], None] | None = None,
+        min_yield_s: float = MIN_YIELD_S,
     ):
         self.controller, self.driver, self.clock = controller, driver, clock
+        self.min_yield_s = min_yield_s
         self.period_ns = int(1e9 / rate_hz)
         self.on_tick = on_tick
         self.periods = PeriodStats(self.period_ns)
@@ -96,8 +103,7 @@ class ControlLoop:
             if sleep_ns < -self.period_ns:  # more than a tick behind: skip ahead, don't burst
                 self.late_ticks += 1
                 deadline = time.monotonic_ns()
-            elif sleep_ns > 0:
-                time.sleep(sleep_ns / 1e9)
+            time.sleep(max(sleep_ns / 1e9, self.min_yield_s))
 
     def _tick(self) -> None:
         now_mono = time.monotonic_ns()

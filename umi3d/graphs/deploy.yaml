@@ -38,7 +38,9 @@ nodes:
     config: {arm: arx_l5, safety: {watchdog_s: 1.0},
              execution: {action_latency_s: 0.035, gripper_latency_s: 0.035, max_pos_speed_m_s: 1.0,
                          max_rot_speed_rad_s: 3.0}}
-    sim: {can: {interface: slcan, channel: "{sim_dir}/robot-can"}}
+    # The twin's SLCAN over a Unix socket: a pty's bytes wait for a kernel worker, which the busy graph
+    # starved for up to 149 ms (arm_lost); a socket delivers them in the writer's time.
+    sim: {can: {interface: slcan, channel: "unix:{sim_dir}/robot-can.sock"}}
     real: {can: {interface: socketcan, channel: can0}}
     compose: {cap_add: [SYS_NICE]}
   viewer:
@@ -54,7 +56,7 @@ twins:
   # The rig clock runs 0.4 s ahead of the host's and 20 ppm slow: a stamp on the wrong clock breaks the loop.
   stm32: {module: services.sync.twin, args: [--rig-minus-host-ms, "400", --drift-ppm, "20"]}
   # The arm's own controller answers every command frame on time, as the motor firmware would.
-  robot: {module: services.robot.twin, realtime: 50, args: [--arm, arx_l5, --link, "{sim_dir}/robot-can",
+  robot: {module: services.robot.twin, realtime: 50, args: [--arm, arx_l5, --socket, "{sim_dir}/robot-can.sock",
                                                             --truth-connect, "{router}", --rig, wrist]}
   # The person at the rig: starts the policy when the arm reports and frames flow, scores on stop.
   referee: {module: umi3d.sim.deploy.referee, args: [--router, "{router}", --rig, wrist]}

@@ -25,7 +25,7 @@ from schemas import ActionChunk, RobotCommand
 from services.robot.core.arms import ArmSpec
 from services.robot.core.ensemble import TemporalEnsembler
 from services.robot.core.execution import ChunkExecutor, ExecutionSettings
-from services.robot.core.ik import IkSolver
+from services.robot.core.ik import IkResult, IkSolver
 from services.robot.core.safety import (
     Rejected,
     SafetyLimits,
@@ -77,6 +77,10 @@ class ControllerSettings:
     max_chunk_age_ns: int = 1_000_000_000
     ensemble_k: float | None = None  # None: receding horizon only (UMI); a number: ACT ensembling
     joint_move_speed: float = 0.5  # rad/s, for RobotCommand kind=joints
+    # IK iterations per tick. Warm-started on a moving target the solver converges in 1-3; a target out
+    # of reach would take all 50 (3.7 ms of a 5 ms tick on one core), and a loop that never sleeps
+    # starves the process's CAN reader of the GIL: the arm looks lost while it answers on time.
+    servo_ik_iterations: int = 10
 
 
 class Controller:
@@ -96,6 +100,7 @@ class Controller:
         self.pose = PoseTrajectory.hold(0, arm.fk(self.q_cmd))
         self.grip = ScalarTrajectory.hold(0, 0.0)
         self.obs_to_command_ns: int | None = None
+        self.last_ik: IkResult | None = None  # the servo's last solve (iterations, errors)
         self._source: Literal["none", "policy", "tcp", "joints"] = "none"
         self._joint_target: np.ndarray | None = None
         self._last_input_ns = 0
@@ -104,6 +109,7 @@ class Controller:
         self._lost = False
         self._stale_ticks = 0
         self._pending_obs_ns: int | None = None
+        self._ik_seed: np.ndarray | None = None  # an unconverged solve to continue from
 
     # -- inputs -------------------------------------------------------------------------------------------
 
@@ -246,7 +252,12 @@ class Controller:
             T, lifted = clamp_table(T, self.gripper_cmd, s.limits)
             self.counts["workspace_clamp"] += int(boxed)
             self.counts["table_clamp"] += int(lifted)
-            result = self.ik.solve(T, self.q_cmd)
+            seed = self.q_cmd if self._ik_seed is None else self._ik_seed
+            result = self.last_ik = self.ik.solve(T, seed, s.servo_ik_iterations)
+            # Unconverged within the budget: hold, and go on from where the solver got to next tick, so
+            # a far but reachable target still converges (over a few ticks) and only the out-of-reach
+            # one keeps being refused.
+            self._ik_seed = None if result.ok else result.q
             if not result.ok:
                 self._reject(
                     "ik_failed",
@@ -321,7 +332,7 @@ class Controller:
         """Hold the last command: the trajectory collapses to the commanded pose now."""
         self.pose = PoseTrajectory.hold(now_ns, self.arm.fk(self.q_cmd))
         self.grip = ScalarTrajectory.hold(now_ns, self.gripper_cmd)
-        self._source, self._joint_target = "none", None
+        self._source, self._joint_target, self._ik_seed = "none", None, None
         self._last_tick_ns = None
         self.mode = "holding"
 

@@ -38,18 +38,22 @@ class IkSolver:
     rotation_tol_rad: float = np.radians(0.05)
     rotation_weight_m: float = 0.2  # metres per radian: how much one radian of error counts
 
-    def solve(self, T_base_tcp: np.ndarray, q_seed: np.ndarray) -> IkResult:
+    def solve(
+        self, T_base_tcp: np.ndarray, q_seed: np.ndarray, max_iterations: int | None = None
+    ) -> IkResult:
+        """`max_iterations` caps this call (the servo loop's per-tick budget); default: the solver's."""
+        n = self.max_iterations if max_iterations is None else max_iterations
         q = np.clip(np.asarray(q_seed, dtype=float), self.arm.q_min, self.arm.q_max)
         w = np.array([1.0, 1.0, 1.0] + [self.rotation_weight_m] * 3)
         lam2 = self.damping**2 * np.eye(6)
-        for it in range(self.max_iterations + 1):
+        for it in range(n + 1):
             T, J = self.arm.chain.jacobian(q, self.arm.T_flange_tcp)
             e_pos = T_base_tcp[:3, 3] - T[:3, 3]
             e_rot = rotation_error(T_base_tcp[:3, :3], T[:3, :3])
             pos_err, rot_err = float(np.linalg.norm(e_pos)), float(np.linalg.norm(e_rot))
             if pos_err <= self.position_tol_m and rot_err <= self.rotation_tol_rad:
                 return IkResult(q, True, pos_err, rot_err, it)
-            if it == self.max_iterations:
+            if it == n:
                 break
             Jw = w[:, None] * J
             dq = Jw.T @ np.linalg.solve(Jw @ Jw.T + lam2, w * np.concatenate([e_pos, e_rot]))
@@ -57,7 +61,7 @@ class IkSolver:
             if step > self.max_step_rad:
                 dq *= self.max_step_rad / step
             q = np.clip(q + dq, self.arm.q_min, self.arm.q_max)
-        return IkResult(q, False, pos_err, rot_err, self.max_iterations)
+        return IkResult(q, False, pos_err, rot_err, n)
 
     def solve_global(
         self,

@@ -4,7 +4,9 @@ python-can's own `slcan` interface reads one byte per system call: at 200 Hz wit
 (1 400 commands and 1 400 replies a second, ~25 bytes each, plus the adapter's acks) that is ~70 000
 calls a second and a fifth of a core in the robot process. This one waits on the port with `select`,
 reads everything waiting, and parses whole lines. Same protocol, same adapters (CANable, the twin's
-pseudo-terminal); frames only (`t`/`T`, `r`/`R`), no timestamps.
+pseudo-terminal); frames only (`t`/`T`, `r`/`R`), no timestamps. A channel `unix:PATH` speaks the same
+lines over a Unix stream socket (the twin's adapter in another process, without a pseudo-terminal's
+kernel-worker hop).
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import select
+import socket
 import time
 
 import can
@@ -28,7 +31,10 @@ class SlcanBus(can.BusABC):
         if bitrate not in BITRATES:
             raise ValueError(f"slcan: bitrate {bitrate} is not one of {sorted(BITRATES)}")
         try:
-            self._port = serial.serial_for_url(channel, baudrate=115_200, timeout=0, write_timeout=0.05)
+            if channel.startswith("unix:"):
+                self._port: serial.Serial | _UnixPort = _UnixPort(channel.removeprefix("unix:"))
+            else:
+                self._port = serial.serial_for_url(channel, baudrate=115_200, timeout=0, write_timeout=0.05)
         except (serial.SerialException, OSError) as e:
             raise can.CanInitializationError(f"slcan: cannot open {channel}: {e}") from e
         self.channel_info = f"slcan {channel}"
@@ -87,6 +93,38 @@ class SlcanBus(can.BusABC):
         with contextlib.suppress(serial.SerialException, OSError):  # already gone
             self._port.write(b"C\r")
         self._port.close()
+
+
+class _UnixPort:
+    """The calls SlcanBus makes on a pyserial port, on a Unix stream socket."""
+
+    in_waiting = 65_536  # read whatever the socket holds
+
+    def __init__(self, path: str, wait_s: float = 10.0):
+        deadline = time.monotonic() + wait_s  # the twin may still be creating its socket
+        while True:
+            self._sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+            try:
+                self._sock.connect(path)
+                break
+            except (FileNotFoundError, ConnectionRefusedError):
+                self._sock.close()
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.05)
+        self._sock.settimeout(0.05)  # like the serial write timeout; reads follow a select
+
+    def fileno(self) -> int:
+        return self._sock.fileno()
+
+    def read(self, n: int) -> bytes:
+        return self._sock.recv(n)
+
+    def write(self, data: bytes) -> None:
+        self._sock.sendall(data)
+
+    def close(self) -> None:
+        self._sock.close()
 
 
 def _frame(line: bytes, stamp: float) -> can.Message:

@@ -3,7 +3,8 @@
     python -m services.robot.twin --arm arx_l5 --link RUN_DIR/robot-can [--scenario S --seed N]
                                   [--run-dir RUN_DIR --truth-connect ENDPOINT]
 
-The robot service then runs with `--can.interface slcan --can.channel RUN_DIR/robot-can`. Prints
+The robot service then runs with `--can.interface slcan --can.channel RUN_DIR/robot-can` (or, with
+`--socket PATH`, `--can.channel unix:PATH`). Prints
 `ready <pty>` once the link exists; stops on SIGINT/SIGTERM. With a `--scenario` that has a deploy
 placement (`umi3d.sim.deploy`) the arm starts at the placement's start joints and gripper width, else at
 home, gripper closed.
@@ -41,6 +42,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--arm", choices=["piper", "arx_l5"], default="piper")
     p.add_argument("--link", type=Path, help="symlink to the pty (default: RUN_DIR/robot-can)")
+    p.add_argument("--socket", type=Path, help="listen on a Unix socket instead (host: unix:PATH)")
     p.add_argument("--run-dir", type=Path, default=Path("."))
     p.add_argument("--scenario", default="", help="start at this scenario's deploy placement, if it has one")
     p.add_argument("--seed", type=int, default=0)
@@ -56,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     channel = f"robot_twin_{args.arm}"
     twin_bus = can.Bus(interface="virtual", channel=channel)  # frames sent meanwhile wait in its queue
     adapter = SlcanAdapter(
-        can.Bus(interface="virtual", channel=channel), args.link or args.run_dir / "robot-can"
+        can.Bus(interface="virtual", channel=channel), args.link or args.run_dir / "robot-can", args.socket
     ).start()
     print(f"ready {adapter.path}", flush=True)
     stop = threading.Event()

@@ -73,3 +73,12 @@ def test_ik_reports_unreachable_targets_instead_of_jumping():
     result = IkSolver(arm).solve(far, arm.q_home)
     assert not result.ok and result.position_error_m > 0.5
     assert np.all(result.q >= arm.q_min) and np.all(result.q <= arm.q_max)
+
+
+def test_ik_iteration_cap_per_call():
+    arm = arm_spec("piper")
+    far = arm.fk(arm.q_home)
+    far[:3, 3] = [1.5, 0.0, 0.2]
+    ik = IkSolver(arm)
+    assert ik.solve(far, arm.q_home, max_iterations=3).iterations == 3
+    assert ik.solve(far, arm.q_home).iterations == ik.max_iterations

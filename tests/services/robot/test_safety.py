@@ -181,6 +181,22 @@ def test_unreachable_target_counts_ik_failure_and_holds():
     assert b.rejected["ik_failed"] > 0
     assert np.linalg.norm(b.arm.fk(b.q)[:3, 3] - [0.95, 0, 0.9]) > 0.2  # stopped at the edge of reach
     assert max(steps) <= b.arm.qd_max.max() * 0.8 * 0.005 + 1e-9  # never a jump
+    # Each tick spends at most its IK budget on the hopeless target (50 iterations would fill the tick).
+    assert b.ctl.last_ik is not None and b.ctl.last_ik.iterations == b.ctl.settings.servo_ik_iterations
+
+
+def test_far_reachable_target_converges_across_ticks_within_the_ik_budget():
+    # A 1-iteration budget cannot reach a target 10 cm away in one tick; the next tick goes on from where
+    # the solver got to, so the arm still gets there instead of holding forever.
+    b = Bench(ControllerSettings(servo_ik_iterations=1, watchdog_ns=10 * 10**9))
+    target = home_pos(b) + [0.0, 0.1, -0.05]
+    stamps = b.now + np.array([0, 1], dtype=np.int64) * MS  # a step: the whole move at once
+    assert b.ctl.on_chunk(b.chunk(target, stamps=stamps, k=2), b.now)
+    for _ in range(400):
+        b.tick()
+    assert b.rejected["ik_failed"] > 0  # the budget did bite
+    assert np.linalg.norm(b.arm.fk(b.q)[:3, 3] - target) < 1e-3
+    assert b.ctl.last_ik is not None and b.ctl.last_ik.ok
 
 
 def test_watchdog_holds_within_its_timeout():

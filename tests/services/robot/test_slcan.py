@@ -1,5 +1,6 @@
-"""Our SLCAN bus against the twin's SLCAN adapter on a real pseudo-terminal: frames both ways, field by
-field; the adapter's acks skipped; garbage lines counted and dropped; a vanished adapter is an error."""
+"""Our SLCAN bus against the twin's SLCAN adapter, on a real pseudo-terminal and on a Unix socket: frames
+both ways, field by field; the adapter's acks skipped; garbage lines counted and dropped; a vanished
+adapter is an error; a host that reconnects to the socket is served again."""
 
 from __future__ import annotations
 
@@ -20,10 +21,11 @@ FRAMES = [
 ]  # fmt: skip
 
 
-@pytest.fixture()
-def link():
+@pytest.fixture(params=["pty", "unix"])
+def link(request, tmp_path):
     channel = f"slcan-test-{uuid.uuid4().hex}"
-    adapter = SlcanAdapter(can.Bus(interface="virtual", channel=channel)).start()
+    sock = tmp_path / "can.sock" if request.param == "unix" else None
+    adapter = SlcanAdapter(can.Bus(interface="virtual", channel=channel), socket_path=sock).start()
     far_end = can.Bus(interface="virtual", channel=channel)
     host = SlcanBus(adapter.port)
     deadline = time.monotonic() + 5
@@ -59,7 +61,11 @@ def test_frames_cross_both_ways_and_acks_are_skipped(link):
 
 def test_garbage_lines_are_counted_and_the_stream_goes_on(link):
     adapter, far_end, host = link
-    os.write(adapter.master_fd, b"t12\rxyz\rt1234zz\r\a")  # short, unknown, bad hex, error bell
+    garbage = b"t12\rxyz\rt1234zz\r\a"  # short, unknown, bad hex, error bell
+    if adapter.socket_path is None:
+        os.write(adapter.master_fd, garbage)
+    else:
+        adapter._conn.sendall(garbage)
     far_end.send(FRAMES[0])
     got = host.recv(timeout=2)
     assert got is not None and same(got, FRAMES[0])
@@ -73,6 +79,23 @@ def test_a_vanished_adapter_is_an_error_not_silence(link):
         for _ in range(20):
             host.recv(timeout=0.1)
             host.send(FRAMES[0])
+
+
+def test_a_host_that_reconnects_to_the_socket_is_served_again(tmp_path):
+    channel = f"slcan-test-{uuid.uuid4().hex}"
+    adapter = SlcanAdapter(can.Bus(interface="virtual", channel=channel), socket_path=tmp_path / "s").start()
+    far_end = can.Bus(interface="virtual", channel=channel)
+    try:
+        for _ in range(2):
+            host = SlcanBus(adapter.port)
+            host.send(FRAMES[2])
+            got = far_end.recv(timeout=2)
+            assert got is not None and same(got, FRAMES[2])
+            host.shutdown()
+    finally:
+        far_end.shutdown()
+        adapter.stop()
+    assert not (tmp_path / "s").exists()
 
 
 def test_unknown_bitrate_and_missing_port_are_clear_errors(tmp_path):
