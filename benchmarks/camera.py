@@ -1,7 +1,8 @@
 """Camera service latency and bandwidth: `python benchmarks/camera.py [--seconds 12]`.
 
 Runs the real chain as processes: STM32 twin (pty) -> sync service -> camera service (twin backend,
-1280×1024 Bayer at 20 Hz, the service pinned to one core) -> a subscriber here. Prints one JSON line per
+1280×1024 Bayer at 20 Hz, the service pinned to one core that nothing else here uses: the twins, the
+sync service and this subscriber run on the other cores) -> a subscriber here. Prints one JSON line per
 configuration: JPEG q90, raw Bayer, and the official stack's way (raw RGB8), then one comparing them.
 
     trigger_to_received_ms   trigger edge (its true host time) -> Image received here
@@ -46,14 +47,19 @@ CONFIGS = {
 }
 
 
-def spawn(args: list[str], log: Path, core: int | None = None) -> subprocess.Popen[bytes]:
-    pin = (lambda: os.sched_setaffinity(0, {core})) if core is not None else None
+def spawn(args: list[str], log: Path, cores: set[int] | None = None) -> subprocess.Popen[bytes]:
+    pin = (lambda: os.sched_setaffinity(0, cores)) if cores else None
     return subprocess.Popen(
         [sys.executable, *args], stdout=log.open("w"), stderr=subprocess.STDOUT, cwd=ROOT, preexec_fn=pin
     )
 
 
 def run_config(name: str, settings: dict, seconds: float, core: int) -> dict:
+    # The service gets its core to itself: everything else here (the twins, the sync service, this
+    # subscriber) runs on the other cores, as on a rig where the camera has a core of its own.
+    others = (os.sched_getaffinity(0) - {core}) or None
+    if others:
+        os.sched_setaffinity(0, others)
     run_dir = Path(tempfile.mkdtemp(prefix=f"bench-camera-{name}-"))
     port = free_port()
     bus = Bus(BusConfig(listen=[f"tcp/127.0.0.1:{port}"]))
@@ -80,16 +86,19 @@ def run_config(name: str, settings: dict, seconds: float, core: int) -> dict:
     (run_dir / "camera.yaml").write_text(yaml.safe_dump(config))
     procs = [
         spawn(
-            ["-m", "services.sync.twin", "--run-dir", str(run_dir), "--t0-ns", str(t0)], run_dir / "twin.log"
+            ["-m", "services.sync.twin", "--run-dir", str(run_dir), "--t0-ns", str(t0)],
+            run_dir / "twin.log",
+            others,
         ),
         spawn(
             ["-m", "services.sync", *common, "--node", "sync", "--port", str(run_dir / "stm32")],
             run_dir / "sync.log",
+            others,
         ),
         spawn(
             ["-m", "services.camera", *common, "--node", "camera", "--config", str(run_dir / "camera.yaml")],
             run_dir / "camera.log",
-            core=core,
+            {core},
         ),
     ]
     try:
