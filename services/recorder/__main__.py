@@ -72,6 +72,7 @@ def run(node: Node[RecorderConfig]) -> None:
         linger_s=cfg.linger_s,
         wait_for=cfg.wait_for,
         clock=clock,
+        hold_s=cfg.hold_ms / 1000,
     )
     inbox = Inbox(cfg.queue_messages, int(cfg.queue_mib * 2**20))
     events = node.output("events", drop=False)

@@ -33,6 +33,13 @@ class RecorderConfig(ServiceConfig):
         description="after a stop, how long an episode waits for lagging streams to deliver stamps past "
         "its stop before it closes without them",
     )
+    hold_ms: float = Field(
+        100.0,
+        ge=0,
+        le=2000,
+        description="rig-stamped messages are filed this long after they arrive, so that a start or stop "
+        "command decides the messages stamped past its bound that overtook it",
+    )
     wait_for: list[str] = Field(
         default_factory=list,
         description="streams (e.g. lidar/imu) every episode waits for after its stop, up to linger_s, even "

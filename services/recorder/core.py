@@ -11,6 +11,11 @@ Health and EpisodeEvent messages go, by arrival, to the episode that is recordin
 stays open until its streams have caught up or `linger_s` has passed, so while one closes the next can
 already record: several episodes may be open at once, for disjoint stamp ranges.
 
+Rig-stamped messages are filed `hold_s` after they arrive (0.1 s in the service), not on arrival: a
+start or stop command comes after the messages stamped just past its bound that overtook it on the way
+(seen: one IMU sample stamped 2 ms past a stop, written into the episode), and the hold lets the command
+decide them. A killed recorder loses what it held, at most `hold_s` more than it would have.
+
 The disk guard stops every open episode cleanly (footer, index, counts) as soon as the free space falls
 below `min_free_bytes`, which must leave room for one more chunk and the summaries; if the disk fills
 anyway (another process wrote to it), the failing episode is abandoned without a footer and stays
@@ -52,6 +57,7 @@ class Recorder:
         wait_for: list[str] | None = None,
         clock: EpisodeClock | None = None,
         monotonic: Callable[[], float] = time.monotonic,
+        hold_s: float = 0.0,
     ):
         self.session = session
         self.min_free_bytes = min_free_bytes
@@ -60,6 +66,8 @@ class Recorder:
         self.wait_for = list(wait_for or [])
         self.clock = clock or EpisodeClock()
         self._monotonic = monotonic
+        self.hold_s = hold_s
+        self._held: deque[tuple[float, str, Message, int]] = deque()  # (arrival, stream, msg, receive_ns)
         self.open: list[OpenEpisode] = []  # oldest first; only the newest can be recording
         self.latest: dict[str, int] = {}  # newest rig stamp received per stream
         self.outside: Counter[str] = Counter()  # not recorded: stamped outside every episode
@@ -168,6 +176,7 @@ class Recorder:
 
     def shutdown(self, reason: str = "recorder stopped") -> None:
         """Close every open episode now; streams that had not caught up are marked cut short."""
+        self._release(float("inf"))
         if self.recording_episode is not None:
             self.stop(self.clock.now(), reason)
         for ep in list(self.open):
@@ -184,6 +193,20 @@ class Recorder:
             self.rejected += 1
             self.last_error = f"{stream}: negative stamp_ns {stamp}"
             return
+        if by_arrival(msg):
+            self._file(stream, msg, receive_ns)
+        else:
+            self._held.append((self._monotonic(), stream, msg, receive_ns))
+        self._release(self._monotonic() - self.hold_s)
+
+    def _release(self, arrived_before: float) -> None:
+        """File the held messages that arrived before this time, in arrival order."""
+        while self._held and self._held[0][0] <= arrived_before:
+            _, stream, msg, receive_ns = self._held.popleft()
+            self._file(stream, msg, receive_ns)
+
+    def _file(self, stream: str, msg: Message, receive_ns: int) -> None:
+        stamp = msg.header.stamp_ns
         if by_arrival(msg):
             target = self.recording_episode
         else:
@@ -207,7 +230,9 @@ class Recorder:
         self._close_caught_up()
 
     def tick(self) -> None:
-        """Flush chunks that are due, close episodes that lingered too long, watch the free space."""
+        """File held messages that are due, flush chunks that are due, close episodes that lingered too
+        long, watch the free space."""
+        self._release(self._monotonic() - self.hold_s)
         if not self.open:
             return
         for ep in list(self.open):

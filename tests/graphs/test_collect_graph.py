@@ -4,7 +4,6 @@ each scripted episode — ends on its own with every episode recorded, complete 
 
 from __future__ import annotations
 
-import re
 import subprocess
 import sys
 from pathlib import Path
@@ -29,11 +28,9 @@ def test_collect_graph_records_every_scripted_episode(tmp_path: Path) -> None:
     for episode in manifest.episodes:
         report = check_episode(session / episode.file)
         assert report.complete and report.decode_errors == 0, report
-        # Known and open: a sample stamped just past the stop bound that arrives before the operator's
-        # stop command is already written (seen once: one IMU sample). Anything else is a failure.
-        overrun = [p for p in report.problems if p.startswith("messages stamped outside")]
-        assert not [p for p in report.problems if p not in overrun], report.problems
-        assert all(sum(map(int, re.findall(r": (\d+)", p))) <= 5 for p in overrun), overrun
+        # Includes: no message stamped outside the episode's interval (the recorder's hold decides the
+        # samples stamped past a stop that overtook the operator's command).
+        assert not report.problems, report.problems
         counts, seconds = report.recorded_counts, report.duration_s
         # Rates of the rig: 10 Hz scans, 200 Hz IMU, 20 Hz triggers; LIO poses for the scans it kept up
         # with; images as fast as the twin renders full frames on this machine (a few per second).

@@ -104,6 +104,37 @@ def test_messages_go_to_the_episode_their_stamp_is_in_whatever_their_arrival(tmp
     assert not rec.late
 
 
+def test_held_messages_are_decided_by_the_commands_they_overtook(tmp_path: Path) -> None:
+    """Commands stamped at press time arrive 20 ms later than the IMU stamped just after them: with the
+    hold, the IMU stamped past the stop stays out and the IMU stamped past the start goes in; without it,
+    the race puts the first into the episode and the second outside."""
+    for hold_s, inside in ((0.1, True), (0.0, False)):
+        clock = Clock()
+        rec = Recorder(
+            SessionWriter(tmp_path / f"s{hold_s}"), min_free_bytes=0, monotonic=clock, hold_s=hold_s
+        )
+        for ms in range(0, 1000, 5):  # IMU k stamped at 1 s + 5k ms, received at once (host = rig time)
+            clock.now_s = ms / 1000
+            if ms == 220:  # the start pressed at 200 ms arrives now
+                assert not rec.start(bound=at_ms(200))["error"]
+            if ms == 620:  # the stop pressed at 600 ms arrives now
+                assert not rec.stop(at_ms(600))["error"]
+            rec.write("lidar/imu", imu(ms // 5), 0)
+            rec.tick()
+        clock.now_s = 2.0
+        rec.tick()
+        rec.shutdown()
+        path = tmp_path / f"s{hold_s}" / load_manifest(tmp_path / f"s{hold_s}").episode(0).file
+        got = stamps(path, "lidar/imu")
+        expected = list(range(10**9 + 200 * MS, 10**9 + 600 * MS, 5 * MS))
+        assert (got == expected) is inside
+        assert (not check_episode(path).problems) is inside  # without: messages stamped outside the interval
+        if not inside:
+            assert (
+                got[0] > expected[0] and got[-1] > expected[-1]
+            )  # lost its first 20 ms, kept 20 ms too many
+
+
 def test_a_stream_expected_to_start_late_is_waited_for(tmp_path: Path) -> None:
     clock = Clock()
     rec = Recorder(SessionWriter(tmp_path / "s"), min_free_bytes=0, wait_for=["lidar/imu"], monotonic=clock)
