@@ -20,25 +20,45 @@ from umi3d.geometry.so3 import interpolate_poses, make_T
 
 @dataclass(frozen=True)
 class Demo:
-    """A TCP trajectory sampled at 100 Hz: stamps (ns from 0), T_base_tcp (N×4×4), gripper width (N)."""
+    """A TCP trajectory in the robot's base frame: stamps (ns), T_base_tcp (N×4×4), gripper width (N, m)."""
 
     stamps_ns: np.ndarray
     T: np.ndarray
-    gripper: np.ndarray
+    width_m: np.ndarray
 
-    def at(self, t_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        t = np.clip(np.asarray(t_ns, dtype=np.int64), self.stamps_ns[0], self.stamps_ns[-1])
+    def at(self, t_ns) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[no-untyped-def]
+        t = np.clip(np.atleast_1d(np.asarray(t_ns, dtype=np.int64)), self.stamps_ns[0], self.stamps_ns[-1])
         T = interpolate_poses(self.stamps_ns, self.T, t)
-        g = np.interp(
+        width = np.interp(
             (t - self.stamps_ns[0]).astype(float),
             (self.stamps_ns - self.stamps_ns[0]).astype(float),
-            self.gripper,
+            self.width_m,
         )
-        return T, g
+        return T, width
+
+    def window(self, t0_ns: int, t1_ns: int) -> Demo:
+        keep = (self.stamps_ns >= t0_ns) & (self.stamps_ns <= t1_ns)
+        return Demo(self.stamps_ns[keep], self.T[keep], self.width_m[keep])
 
     @property
     def duration_ns(self) -> int:
         return int(self.stamps_ns[-1] - self.stamps_ns[0])
+
+
+def demo_chunk(
+    demo: Demo, obs_ns: int, seq: int, stamps_ns: np.ndarray, demo_t_ns: np.ndarray
+) -> ActionChunk:
+    """The chunk a perfect policy sends for an observation at obs_ns: the demo's poses at demo times
+    `demo_t_ns`, to be reached at `stamps_ns` (rig time)."""
+    T, width = demo.at(demo_t_ns)
+    return ActionChunk(
+        header=Header(stamp_ns=obs_ns, seq=seq, frame_id="robot_base", source="replay"),
+        obs_stamp_ns=obs_ns,
+        stamps_ns=stamps_ns,
+        eef_pos=np.ascontiguousarray(T[:, :3, 3]),
+        eef_rot_axis_angle=Rotation.from_matrix(T[:, :3, :3]).as_rotvec(),
+        gripper_width=width,
+    )
 
 
 def pick_and_place(arm: ArmSpec, rate_hz: float = 100.0) -> Demo:
@@ -97,14 +117,6 @@ def policy_chunks(
     period_ns = int(1e9 / policy_hz)
     for seq, obs_ns in enumerate(range(t0_ns, t0_ns + demo.duration_ns, period_ns)):
         stamps = obs_ns + np.arange(horizon, dtype=np.int64) * action_dt_ns
-        T, g = demo.at(stamps - t0_ns)
-        chunk = ActionChunk(
-            header=Header(stamp_ns=obs_ns, seq=seq, frame_id="robot_base", source="replay"),
-            obs_stamp_ns=obs_ns,
-            stamps_ns=stamps,
-            eef_pos=np.ascontiguousarray(T[:, :3, 3]),
-            eef_rot_axis_angle=Rotation.from_matrix(T[:, :3, :3]).as_rotvec(),
-            gripper_width=g,
-        )
+        chunk = demo_chunk(demo, obs_ns, seq, stamps, stamps - t0_ns)
         out.append((obs_ns + obs_to_chunk_ns, chunk))
     return out

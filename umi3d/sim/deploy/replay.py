@@ -22,14 +22,13 @@ import json
 import logging
 import threading
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from schemas import ActionChunk, Header, RobotCommand, RobotState
-from umi3d.geometry.so3 import interpolate_poses, rotation_angle_deg
+from services.robot.replay import Demo, demo_chunk
+from umi3d.geometry.so3 import rotation_angle_deg
 from umi3d.sim.actor import actor_parser, start_actor
 from umi3d.sim.deploy.placement import DEFAULT_ARM, Placement, placement
 from umi3d.sim.deploy.track import ArmTrack
@@ -37,30 +36,6 @@ from umi3d.sim.truth import read_tum
 
 log = logging.getLogger("umi3d.sim.deploy.replay")
 MS = 1_000_000
-
-
-@dataclass(frozen=True)
-class Demo:
-    """A TCP trajectory in the robot's base frame: rig stamps of the recording, T_base_tcp, width."""
-
-    stamps_ns: np.ndarray
-    T: np.ndarray
-    width_m: np.ndarray
-
-    def at(self, t_ns) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[no-untyped-def]
-        t = np.clip(np.atleast_1d(np.asarray(t_ns, dtype=np.int64)), self.stamps_ns[0], self.stamps_ns[-1])
-        rel = (self.stamps_ns - self.stamps_ns[0]).astype(float)
-        return interpolate_poses(self.stamps_ns, self.T, t), np.interp(
-            (t - self.stamps_ns[0]).astype(float), rel, self.width_m
-        )
-
-    def window(self, t0_ns: int, t1_ns: int) -> Demo:
-        keep = (self.stamps_ns >= t0_ns) & (self.stamps_ns <= t1_ns)
-        return Demo(self.stamps_ns[keep], self.T[keep], self.width_m[keep])
-
-    @property
-    def duration_ns(self) -> int:
-        return int(self.stamps_ns[-1] - self.stamps_ns[0])
 
 
 def load_demo(truth_dir: Path, episode: int, p: Placement) -> Demo:
@@ -104,15 +79,7 @@ def reachable_window(demo: Demo, arm: str, step_ns: int = 50 * MS, margin_ns: in
 def chunk(demo: Demo, t_start_ns: int, obs_ns: int, seq: int, horizon: int, dt_ns: int) -> ActionChunk:
     """The chunk a perfect policy sends for an observation at obs_ns; demo time 0 plays at t_start_ns."""
     stamps = obs_ns + np.arange(horizon, dtype=np.int64) * dt_ns
-    T, width = demo.at(stamps - t_start_ns + demo.stamps_ns[0])
-    return ActionChunk(
-        header=Header(stamp_ns=obs_ns, seq=seq, frame_id="robot_base", source="replay"),
-        obs_stamp_ns=obs_ns,
-        stamps_ns=stamps,
-        eef_pos=np.ascontiguousarray(T[:, :3, 3]),
-        eef_rot_axis_angle=Rotation.from_matrix(T[:, :3, :3]).as_rotvec(),
-        gripper_width=width,
-    )
+    return demo_chunk(demo, obs_ns, seq, stamps, stamps - t_start_ns + demo.stamps_ns[0])
 
 
 def tracking(demo: Demo, t_start_ns: int, track: ArmTrack, settle_ns: int = 300 * MS) -> dict:
