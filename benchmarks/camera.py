@@ -5,6 +5,7 @@ Runs the real chain as processes: STM32 twin (pty) -> sync service -> camera ser
 sync service and this subscriber run on the other cores) -> a subscriber here. Prints one JSON line per
 configuration: JPEG q90, raw Bayer, and the official stack's way (raw RGB8), then one comparing them.
 
+    trigger_to_published_ms  trigger edge (its true host time) -> the service's put (zenoh's timestamp of it)
     trigger_to_received_ms   trigger edge (its true host time) -> Image received here
     frame_to_received_ms     frame handed to the service by the camera -> Image received here (our cost)
     bytes_per_s              image data published; ratio_vs_raw_rgb against 1280×1024×3 at 20 Hz (78.6 MB/s)
@@ -34,7 +35,7 @@ sys.path.insert(0, str(ROOT))
 
 from schemas import Image  # noqa: E402
 from umi3d.runtime import keys  # noqa: E402
-from umi3d.runtime.bus import Bus, BusConfig  # noqa: E402
+from umi3d.runtime.bus import Bus, BusConfig, decode_sample, published_ns  # noqa: E402
 from umi3d.runtime.launcher import free_port  # noqa: E402
 from umi3d.sim.clock import RigClockModel  # noqa: E402
 
@@ -64,14 +65,17 @@ def run_config(name: str, settings: dict, seconds: float, core: int) -> dict:
     port = free_port()
     bus = Bus(BusConfig(listen=[f"tcp/127.0.0.1:{port}"]))
     received: list[tuple[int, Image]] = []
+    published: dict[int, int] = {}  # trigger index -> the service's put time (host ns)
     lock = threading.Lock()
 
-    def on_image(img: Image) -> None:
+    def on_image(sample) -> None:  # type: ignore[no-untyped-def]
         now = time.time_ns()
+        img = decode_sample(sample, Image)
         with lock:
             received.append((now, img))
+            published[img.trigger_index] = published_ns(sample) or now
 
-    bus.subscribe(keys.stream("bench", "camera", "image"), Image, on_image)
+    bus.subscribe_raw(keys.stream("bench", "camera", "image"), on_image)
     t0 = time.time_ns() + 2_000_000_000
     common = ["--rig", "bench", "--bus.connect", json.dumps([f"tcp/127.0.0.1:{port}"])]
     config = {
@@ -123,7 +127,9 @@ def run_config(name: str, settings: dict, seconds: float, core: int) -> dict:
     if not got:
         raise SystemExit(f"{name}: no images (logs in {run_dir})")
     model = RigClockModel.load(run_dir)
-    trig = np.array([(t - model.host_from_rig(model.trigger_ns(img.trigger_index))) / 1e6 for t, img in got])
+    trigger_host = [model.host_from_rig(model.trigger_ns(img.trigger_index)) for _, img in got]
+    trig = np.array([(t - h) / 1e6 for (t, _), h in zip(got, trigger_host)])
+    pub = np.array([(published[img.trigger_index] - h) / 1e6 for (_, img), h in zip(got, trigger_host)])
     frame_at_host = [model.host_from_rig(img.exposure_end_ns) + READOUT_MS * 1e6 for _, img in got]
     frame = np.array([(t - f) / 1e6 for (t, _), f in zip(got, frame_at_host)])
     span_s = (got[-1][0] - got[0][0]) / 1e9
@@ -138,6 +144,8 @@ def run_config(name: str, settings: dict, seconds: float, core: int) -> dict:
         "core": core,
         "images": len(got),
         "fps": round((len(got) - 1) / span_s, 2),
+        "trigger_to_published_ms_p50": round(float(np.percentile(pub, 50)), 2),
+        "trigger_to_published_ms_p99": round(float(np.percentile(pub, 99)), 2),
         "trigger_to_received_ms_p50": round(float(np.percentile(trig, 50)), 2),
         "trigger_to_received_ms_p99": round(float(np.percentile(trig, 99)), 2),
         "frame_to_received_ms_p50": round(float(np.percentile(frame, 50)), 2),
@@ -169,7 +177,8 @@ def main() -> None:
                         jpeg["trigger_to_received_ms_p99"] / peer["trigger_to_received_ms_p99"], 3
                     ),
                     "target_p99_ms": 15.0,
-                    "jpeg_p99_within_target": jpeg["trigger_to_received_ms_p99"] <= 15.0,
+                    "jpeg_published_p99_within_target": jpeg["trigger_to_published_ms_p99"] <= 15.0,
+                    "jpeg_received_p99_within_target": jpeg["trigger_to_received_ms_p99"] <= 15.0,
                 }
             ),
             flush=True,

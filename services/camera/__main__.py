@@ -27,6 +27,7 @@ def run(node: Node[CameraConfig]) -> None:
         delay_ns + exposure_ns,
         max_latency_ns=round(cfg.max_frame_latency_ms * 1e6),
         timeout_ns=round(cfg.pair_timeout_ms * 1e6),
+        event_wait_ns=round(cfg.event_wait_ms * 1e6),
     )
     lock = threading.Lock()  # triggers arrive in zenoh's thread, frames in this one
 
@@ -58,7 +59,8 @@ def run(node: Node[CameraConfig]) -> None:
 
     try:
         while not node.stop.is_set():
-            frame = backend.read(0.05)
+            # A frame held for its trigger event is looked at again in 1 ms, not at the next frame.
+            frame = backend.read(0.001 if pairer.waiting else 0.05)
             if not backend.triggered:
                 if frame is not None:
                     free_run(node, clock, frame, publish, exposure_ns, cfg.opencv.latency_ms)

@@ -68,6 +68,13 @@ class CameraConfig(ServiceConfig):
         40.0, gt=0, le=48, description="end of exposure -> frame at the host, at most (first-frame lock)"
     )
     pair_timeout_ms: float = Field(500.0, gt=0, le=5000, description="how long a frame waits for its trigger")
+    event_wait_ms: float = Field(
+        2.0,
+        ge=0,
+        le=500,
+        description="once locked, how long a frame waits for its trigger's event before taking the time "
+        "from the STM32's exact trigger grid (counted as trigger_interpolated; a late event is checked)",
+    )
     twin: TwinSettings = Field(default_factory=TwinSettings)
     genicam: GenicamSettings = Field(default_factory=GenicamSettings)
     opencv: OpenCvSettings = Field(default_factory=OpenCvSettings)

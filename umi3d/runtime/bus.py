@@ -88,7 +88,7 @@ def zenoh_config(cfg: BusConfig) -> zenoh.Config:
     zc.insert_json5("listen/endpoints", json.dumps(cfg.listen))
     zc.insert_json5("connect/endpoints", json.dumps(cfg.connect))
     zc.insert_json5("transport/shared_memory/enabled", json.dumps(cfg.shared_memory))
-    zc.insert_json5("timestamping/enabled", "true")
+    zc.insert_json5("timestamping/enabled", "true")  # every put carries its time (published_ns)
     return zc
 
 
@@ -107,6 +107,13 @@ def decode_sample(sample: zenoh.Sample, expected: type[M] | None = None) -> M:
     return codec.decode(  # type: ignore[return-value]
         schema_id, attachment.to_bytes(), sample.payload.to_bytes(), expected
     )
+
+
+def published_ns(sample: zenoh.Sample) -> int | None:
+    """When the sender put this sample, on its host clock (ns since the Unix epoch): our sessions stamp
+    every put (`timestamping/enabled`), so a receiver can tell the sender's latency from the transport's."""
+    ts = sample.timestamp
+    return None if ts is None else int(ts.get_time_as_ntp64().as_nanos())
 
 
 def _encoding(schema: type[Message]) -> zenoh.Encoding:

@@ -5,8 +5,10 @@ once, from the first frame's arrival (the trigger whose exposure had just ended)
 index is `counter + offset`, checked against the camera's own clock: the time since the last paired
 frame must be that many trigger periods. When the two disagree the clock wins, the mismatch is counted
 and the offset corrected: the camera skipped a trigger (its counter did not advance) or counted a pulse
-that was not ours. Trigger times come from the sync service's events; an event that never arrived is
-recovered from the trigger grid, which is exact (the STM32 makes edge k at phase + k periods).
+that was not ours. Trigger times come from the sync service's events; an event that has not arrived
+`event_wait_ns` after its frame (lost, or late on a busy host) is recovered from the trigger grid, which
+is exact (the STM32 makes edge k at phase + k periods): a slow sync path never holds an image back. An
+event that comes after its frame took the grid's time is checked against it (`grid_mismatch`).
 """
 
 from __future__ import annotations
@@ -46,11 +48,14 @@ class TriggerPairer:
         max_latency_ns: int = 40_000_000,
         timeout_ns: int = 500_000_000,
         lock_slack_ns: int = 2_000_000,
+        event_wait_ns: int = 2_000_000,
     ) -> None:
         self.frame_time_ns = frame_time_ns  # trigger edge -> end of exposure (delay + exposure)
         self.period_ns, self.max_latency_ns = period_ns, max_latency_ns
         self.timeout_ns, self.lock_slack_ns = timeout_ns, lock_slack_ns
+        self.event_wait_ns = event_wait_ns
         self._triggers: dict[int, int] = {}
+        self._from_grid: dict[int, int] = {}  # trigger index -> the grid time a frame took (event missing)
         self._frames: deque[Frame] = deque()
         self._offset: int | None = None
         self._last: _Last | None = None
@@ -60,6 +65,9 @@ class TriggerPairer:
     # -- input ---------------------------------------------------------------------------------------------
 
     def add_trigger(self, index: int, rig_ns: int) -> None:
+        grid_ns = self._from_grid.pop(index, None)
+        if grid_ns is not None and abs(grid_ns - rig_ns) > 1_000:
+            self._count("grid_mismatch")  # the grid moved (an STM32 restart): that frame is mis-stamped
         self._triggers[index] = rig_ns
         if len(self._triggers) > 400:  # 20 s at 20 Hz: far more than any frame waits
             for k in sorted(self._triggers)[:200]:
@@ -67,6 +75,11 @@ class TriggerPairer:
 
     def add_frame(self, frame: Frame) -> None:
         self._frames.append(frame)
+
+    @property
+    def waiting(self) -> bool:
+        """Frames are held for their trigger event (or the lock): poll again soon."""
+        return bool(self._frames)
 
     # -- pairing -------------------------------------------------------------------------------------------
 
@@ -86,7 +99,7 @@ class TriggerPairer:
                 self._frames.popleft()
                 continue
             assert isinstance(k, int)
-            stamp = self._trigger_time(k, final=late)
+            stamp = self._trigger_time(k, final=late or now_host_ns - f.host_ns > self.event_wait_ns)
             if stamp is None:
                 if not late:
                     break  # its trigger event may still be on its way
@@ -147,7 +160,12 @@ class TriggerPairer:
             return None
         j = min(known, key=lambda j: abs(j - k))
         self._count("trigger_interpolated")
-        return self._triggers[j] + (k - j) * self.period_ns, True
+        grid_ns = self._triggers[j] + (k - j) * self.period_ns
+        self._from_grid[k] = grid_ns
+        if len(self._from_grid) > 400:  # events that never came
+            for old in sorted(self._from_grid)[:200]:
+                del self._from_grid[old]
+        return grid_ns, True
 
     def _commit(self, f: Frame, k: int, rig_ns: int, interpolated: bool) -> Paired:
         if self._last is None or 0 <= f.frame_counter < self._last.counter:

@@ -122,3 +122,27 @@ def test_triggers_with_no_frames_at_all_are_counted_once() -> None:
     k0, frames = camera(20)
     pairer, paired = run(frames, 60, k0)  # the camera stops after 20 frames, triggers go on
     assert len(paired) == 20 and pairer.counts == {"trigger_without_frame": 40}
+
+
+def test_a_late_trigger_event_does_not_hold_its_frame_back() -> None:
+    """Locked on the first frames; then events come 30 ms after their frames (a busy sync path). Each
+    frame waits event_wait (2 ms) and takes the grid's time, which is exact; the late events agree. An
+    event that disagrees with the grid (the STM32 restarted) is counted."""
+    k0, frames = camera(6)
+    pairer = TriggerPairer(EXPOSURE_NS, max_latency_ns=40_000_000, timeout_ns=300_000_000)
+    paired = []
+    for i, (host, frame, k) in enumerate(frames):
+        on_time = i < 3
+        if on_time:
+            pairer.add_trigger(k, MODEL.trigger_ns(k))
+        pairer.add_frame(frame)
+        paired += pairer.poll(host, MODEL.rig_from_host)
+        if not on_time:
+            assert pairer.waiting and not pairer.poll(host + 1_000_000, MODEL.rig_from_host)
+            got = pairer.poll(host + 3_000_000, MODEL.rig_from_host)  # event_wait passed
+            assert [p.trigger_index for p in got] == [k] and got[0].trigger_rig_ns == MODEL.trigger_ns(k)
+            paired += got
+            # The event arrives 30 ms after the frame: on the grid, except the last one's.
+            pairer.add_trigger(k, MODEL.trigger_ns(k) + (2_000_000 if i == 5 else 0))
+    check(paired, frames)
+    assert pairer.counts == {"trigger_interpolated": 3, "grid_mismatch": 1}
