@@ -65,7 +65,7 @@ def run_config(name: str, settings: dict, seconds: float, core: int) -> dict:
     port = free_port()
     bus = Bus(BusConfig(listen=[f"tcp/127.0.0.1:{port}"]))
     received: list[tuple[int, Image]] = []
-    published: dict[int, int] = {}  # trigger index -> the service's put time (host ns)
+    published: dict[int, int | None] = {}  # trigger index -> the service's put time (host ns)
     lock = threading.Lock()
 
     def on_image(sample) -> None:  # type: ignore[no-untyped-def]
@@ -73,7 +73,7 @@ def run_config(name: str, settings: dict, seconds: float, core: int) -> dict:
         img = decode_sample(sample, Image)
         with lock:
             received.append((now, img))
-            published[img.trigger_index] = published_ns(sample) or now
+            published[img.trigger_index] = published_ns(sample)  # our sessions stamp every put
 
     bus.subscribe_raw(keys.stream("bench", "camera", "image"), on_image)
     t0 = time.time_ns() + 2_000_000_000
@@ -129,7 +129,10 @@ def run_config(name: str, settings: dict, seconds: float, core: int) -> dict:
     model = RigClockModel.load(run_dir)
     trigger_host = [model.host_from_rig(model.trigger_ns(img.trigger_index)) for _, img in got]
     trig = np.array([(t - h) / 1e6 for (t, _), h in zip(got, trigger_host)])
-    pub = np.array([(published[img.trigger_index] - h) / 1e6 for (_, img), h in zip(got, trigger_host)])
+    put_ns = [published[img.trigger_index] for _, img in got]
+    if None in put_ns:
+        raise SystemExit(f"{name}: images without a put timestamp (zenoh timestamping is off?)")
+    pub = (np.array(put_ns, dtype=np.int64) - np.array(trigger_host, dtype=np.int64)) / 1e6
     frame_at_host = [model.host_from_rig(img.exposure_end_ns) + READOUT_MS * 1e6 for _, img in got]
     frame = np.array([(t - f) / 1e6 for (t, _), f in zip(got, frame_at_host)])
     span_s = (got[-1][0] - got[0][0]) / 1e9

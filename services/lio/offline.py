@@ -13,13 +13,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing
-import os
 import sys
 import time
 import traceback
 from collections import deque
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +27,7 @@ from services.lio.core import Lio, LioParams, Scan
 from services.lio.core.imu_init import ImuInitError
 from services.lio.core.trajectory import imu_to_frames
 from services.lio.outputs import LOST_FLAGS, write_camera_csv, write_quality_csv, write_tum
+from umi3d.runtime.workers import episode_pool
 
 STREAMS = {"cloud": "lidar/cloud", "imu": "lidar/imu", "image": "camera/image"}
 
@@ -207,11 +205,7 @@ def main(argv: list[str]) -> int:
     wall = time.perf_counter()
     failed = 0
     if args.jobs > 1 and len(jobs) > 1:
-        for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-            os.environ.setdefault(var, "1")  # one core per episode; BLAS threads would fight over them
-        # Spawned, not forked: a fork copies locks that other threads hold and a worker can hang on one.
-        spawn = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=args.jobs, mp_context=spawn) as pool:
+        with episode_pool(args.jobs) as pool:
             results = list(pool.map(_worker, jobs))
     else:
         results = [_worker(j) for j in jobs]

@@ -14,12 +14,10 @@ run followed by a rerun gives the same bytes as one uninterrupted run. Inputs ar
 from __future__ import annotations
 
 import json
-import multiprocessing
-import os
 import sys
 import time
 import traceback
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -33,6 +31,7 @@ from umi3d.dataset.gripper import CalibrationError, GripperRange, calibrate_rang
 from umi3d.dataset.layout import episode_arrays
 from umi3d.dataset.progress import Progress
 from umi3d.dataset.replay_buffer import ReplayBufferWriter
+from umi3d.runtime.workers import episode_pool
 
 MANIFEST = "manifest.json"
 
@@ -130,11 +129,7 @@ def package_session(
         bar.step(name + (" FAILED" if error else ""))
 
     if jobs > 1 and len(args) > 1:
-        for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-            os.environ.setdefault(var, "1")  # one core per episode
-        # Spawned, not forked: a fork copies the locks other threads of this process hold at that moment
-        # (frame pools, a bus, torch) and a worker can wait on one forever.
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        with episode_pool(jobs) as pool:
             # Longest first, so a long episode does not start last and leave the other cores idle.
             largest_first = sorted(args, key=lambda a: -a[0].stat().st_size)
             names = {pool.submit(_work, a): a[0].name for a in largest_first}

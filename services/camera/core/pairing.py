@@ -69,9 +69,7 @@ class TriggerPairer:
         if grid_ns is not None and abs(grid_ns - rig_ns) > 1_000:
             self._count("grid_mismatch")  # the grid moved (an STM32 restart): that frame is mis-stamped
         self._triggers[index] = rig_ns
-        if len(self._triggers) > 400:  # 20 s at 20 Hz: far more than any frame waits
-            for k in sorted(self._triggers)[:200]:
-                del self._triggers[k]
+        _keep_newest(self._triggers)
 
     def add_frame(self, frame: Frame) -> None:
         self._frames.append(frame)
@@ -162,9 +160,7 @@ class TriggerPairer:
         self._count("trigger_interpolated")
         grid_ns = self._triggers[j] + (k - j) * self.period_ns
         self._from_grid[k] = grid_ns
-        if len(self._from_grid) > 400:  # events that never came
-            for old in sorted(self._from_grid)[:200]:
-                del self._from_grid[old]
+        _keep_newest(self._from_grid)  # of events that never came
         return grid_ns, True
 
     def _commit(self, f: Frame, k: int, rig_ns: int, interpolated: bool) -> Paired:
@@ -197,3 +193,10 @@ class TriggerPairer:
 
     def _count(self, what: str, n: int = 1) -> None:
         self.counts[what] = self.counts.get(what, 0) + n
+
+
+def _keep_newest(by_index: dict[int, int], limit: int = 400) -> None:
+    """Past `limit` triggers (20 s at 20 Hz: far more than any frame waits), forget the older half."""
+    if len(by_index) > limit:
+        for k in sorted(by_index)[: limit // 2]:
+            del by_index[k]
