@@ -316,7 +316,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--duration", type=float, default=60.0, help="seconds of each scenario")
     ap.add_argument("--scenarios", default=",".join(SCENARIOS), help=f"comma list of {', '.join(SCENARIOS)}")
-    ap.add_argument("--methods", default=",".join(METHODS))
+    ap.add_argument("--methods", default=",".join(METHODS), help=f"comma list of {', '.join(METHODS)}")
     ap.add_argument("--seeds", default="0,1,2", help="comma list of sim seeds; the worst case is reported")
     ap.add_argument("--cache", type=Path, default=Path(tempfile.gettempdir()) / "umi3d_bench_cache")
     ap.add_argument("--worker", nargs=3, metavar=("METHOD", "DATA", "OUT"), help=argparse.SUPPRESS)
@@ -325,6 +325,9 @@ def main(argv: list[str] | None = None) -> int:
         worker(args.worker[0], Path(args.worker[1]), Path(args.worker[2]))
         return 0
     seeds = [int(s) for s in args.seeds.split(",")]
+    unknown = [m for m in args.methods.split(",") if m not in RUNNERS]
+    if unknown:
+        raise SystemExit(f"unknown method {unknown[0]!r}; known: {', '.join(RUNNERS)}")
     for scenario in args.scenarios.split(","):
         if scenario not in SCENARIOS:
             raise SystemExit(f"unknown scenario {scenario!r}; known: {', '.join(SCENARIOS)}")

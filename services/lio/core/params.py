@@ -68,7 +68,12 @@ class LioParams(BaseModel):
     zupt: bool = Field(True, description="apply zero-velocity updates at detected rest")
     zupt_window_s: float = Field(0.5, gt=0, le=5, description="how long the rig must be still")
     zupt_max_acc_m_s2: float = Field(0.05, gt=0, description="limit on 50 ms means of world acceleration")
-    zupt_max_mean_acc_m_s2: float = Field(0.01, gt=0, description="limit on the window's mean world accel.")
+    # A constant offset of the mean is tolerated up to 0.03 m/s²: at rest, a 1-3 mrad pitch error of the
+    # LiDAR map reads as 0.01-0.03 m/s² (sim corridor); a slow start shows as a change across the window.
+    zupt_max_mean_acc_m_s2: float = Field(0.03, gt=0, description="limit on the window's mean world accel.")
+    zupt_max_acc_change_m_s2: float = Field(
+        0.01, gt=0, description="limit on the mean world acceleration's change from first to second half"
+    )
     zupt_max_gyro_rad_s: float = Field(0.02, gt=0, description="limit on 50 ms means of the body rate")
     zupt_max_motion_m: float = Field(0.003, gt=0, description="LiDAR-observed displacement in the window")
     zupt_max_rot_deg: float = Field(0.1, gt=0, description="LiDAR-observed rotation in the window")

@@ -3,15 +3,15 @@
 Along a degenerate direction (a corridor's axis) only the IMU holds the pose, and whatever acceleration
 error is left (an accelerometer bias a static start could not tell from tilt) integrates into velocity
 and position. At rest v = 0 is a measurement (the foot-mounted INS's ZUPT, Skog et al. 2010); applied at
-every pause, it resets the velocity error, and the velocity error it removes tells the filter, through
-P's correlations, how large the acceleration error was (bias observability).
+every pause, it resets the velocity error (and through P's correlations the position and attitude), and
+the velocity error it removes is what the offline drift removal (drift.py) takes back.
 
 Stillness itself is the hard part. The IMU cannot tell rest from a glide at constant velocity, and the
 tail of a long, smooth move comes close: its acceleration fades faster than its velocity. So two tests
 must pass over the last `zupt_window_s`:
   IMU    the world-frame acceleration R(f − b_a) + g and the body rate, each averaged over 50 ms (white
-         noise out), stay below their limits all through the window, and the window's mean acceleration
-         (its velocity change) is ~0: a hand that starts to move slowly stays under the 50 ms limit for
+         noise out), stay below their limits all through the window, and the acceleration does not
+         change across the window: a hand that starts to move slowly stays under the 50 ms limit for
          a second or more (sim corridor seed 0: a ZUPT held through such a start zeroed 4 cm/s and bent
          the acc bias; the walk that followed drifted 1.9 m);
   LiDAR  the scan-end poses in the window have not moved, in rotation and along every direction the
@@ -28,7 +28,7 @@ import numpy as np
 
 from services.lio.core.imu_buffer import ImuSamples
 from services.lio.core.params import LioParams
-from services.lio.core.state import DIM, VEL, State
+from services.lio.core.state import BA, DIM, GRAV, VEL, State
 from umi3d.geometry import so3
 
 SMOOTH_SAMPLES = 10  # 50 ms at 200 Hz
@@ -56,9 +56,15 @@ def imu_still(imu: ImuSamples, x: State, params: LioParams) -> bool:
     a = _moving_average(a_world, SMOOTH_SAMPLES)
     if np.max(np.linalg.norm(a, axis=1)) > params.zupt_max_acc_m_s2:
         return False
-    # A hand that starts to move slowly stays under the 50 ms limit for a second or more; its velocity
-    # change over the whole window (the mean acceleration, 10× less noisy) gives it away sooner.
-    return bool(np.linalg.norm(a_world.mean(0)) <= params.zupt_max_mean_acc_m_s2)
+    # A hand that starts to move slowly stays under the 50 ms limit for a second or more; its acceleration
+    # grows across the window, so the second half's mean differs from the first's (each 10× less noisy
+    # than a 50 ms mean). A constant offset is what an attitude error looks like at rest, so the window's
+    # mean itself only has a loose limit.
+    if np.linalg.norm(a_world.mean(0)) > params.zupt_max_mean_acc_m_s2:
+        return False
+    half = len(a_world) // 2
+    change = a_world[half:].mean(0) - a_world[:half].mean(0)
+    return bool(np.linalg.norm(change) <= params.zupt_max_acc_change_m_s2)
 
 
 class PoseHistory:
@@ -87,12 +93,21 @@ class PoseHistory:
 
 
 def zero_velocity_update(x: State, P: np.ndarray, std_m_s: float) -> tuple[State, np.ndarray]:
-    """The Kalman update with the measurement v = 0 (σ = std_m_s per axis); Joseph form."""
+    """The Kalman update with the measurement v = 0 (σ = std_m_s per axis); Joseph form.
+
+    The accelerometer bias and gravity are left as they are (their gain rows are zero; the Joseph form
+    keeps P consistent for any gain). At rest, the LiDAR map's pitch error (0.5-2 mrad in the sim
+    corridor, 5-15× what P claims) reads as a 0.005-0.02 m/s² world acceleration; a full update takes it
+    for a bias error and carries that into the next walk. Sim corridor, seeds 0-7, worst 10 s drift:
+    live 7.7 -> 2.6 m, offline 7.7 -> 1.7 m, together with the loose mean test above.
+    """
     dim = P.shape[0]
     H = np.zeros((3, dim))
     H[:, VEL] = np.eye(3)
     S = P[VEL, VEL] + np.eye(3) * std_m_s**2
     K = np.linalg.solve(S, P[VEL, :]).T  # P Hᵀ S⁻¹, S symmetric
+    if dim >= DIM:
+        K[BA, :], K[GRAV, :] = 0.0, 0.0
     dx = K @ (-x.v)
     IKH = np.eye(dim) - K @ H
     P = IKH @ P @ IKH.T + (K * std_m_s**2) @ K.T

@@ -5,7 +5,7 @@ import numpy as np
 from services.lio.core import Lio, LioParams
 from services.lio.core.imu_buffer import ImuSamples
 from services.lio.core.lio import initial_covariance
-from services.lio.core.state import DIM, VEL, State
+from services.lio.core.state import BA, DIM, VEL, State
 from services.lio.core.zupt import PoseHistory, imu_still, zero_velocity_update
 from tests.services.lio.synthetic import T_IMU_LIDAR, Motion, make_sequence, scans_with_imu
 from umi3d.geometry import so3
@@ -34,10 +34,14 @@ def test_imu_stillness_needs_no_rotation_and_no_acceleration():
     assert not imu_still(window(lambda t: np.zeros(3), gyro=(0.0, 0.0, 0.05)), x, params)
     # A hand starting to move: 0.1 m/s² after a quarter of a second.
     assert not imu_still(window(lambda t: np.array([0.1 * (t > 0.25), 0.0, 0.0])), x, params)
-    # A slow start, 0.03 m/s² all through the window: under the 50 ms limit, caught by the window mean.
-    creep = window(lambda t: np.array([0.03, 0.0, 0.0]))
+    # A slow start, 0 to 0.04 m/s² across the window: under the 50 ms limit, caught by the change.
+    creep = window(lambda t: np.array([0.08 * t, 0.0, 0.0]))
     assert not imu_still(creep, x, params)
-    assert imu_still(creep, x, params.model_copy(update={"zupt_max_mean_acc_m_s2": 1.0}))
+    assert imu_still(creep, x, params.model_copy(update={"zupt_max_acc_change_m_s2": 1.0}))
+    # An attitude error at rest: a constant 0.02 m/s² (2 mrad of pitch) is still rest ...
+    assert imu_still(window(lambda t: np.array([0.02, 0.0, 0.0])), x, params)
+    # ... but not a constant offset above the window mean's limit.
+    assert not imu_still(window(lambda t: np.array([0.04, 0.0, 0.0])), x, params)
 
 
 def test_lidar_stillness_ignores_the_unobservable_direction():
@@ -58,6 +62,18 @@ def test_zero_velocity_update_removes_the_velocity_and_its_uncertainty():
     assert np.linalg.norm(x.v) < 0.002
     assert np.all(np.diag(P2)[VEL] < 0.006**2)
     assert np.all(np.linalg.eigvalsh(P2) > -1e-12)  # Joseph form keeps P a covariance
+
+
+def test_zero_velocity_update_leaves_acc_bias_and_gravity_alone():
+    P = initial_covariance(DIM)
+    P[VEL, VEL] = np.eye(3) * 0.05**2
+    P[VEL, BA] = P[BA, VEL] = np.eye(3) * 1e-4  # correlated, as after a walk
+    x0 = state(v=(0.04, -0.02, 0.0))
+    x, P2 = zero_velocity_update(x0, P, 0.005)
+    assert np.linalg.norm(x.v) < 0.002
+    np.testing.assert_array_equal(x.ba, x0.ba)
+    np.testing.assert_array_equal(x.g, x0.g)
+    np.testing.assert_allclose(P2[BA, BA], P[BA, BA])  # nothing learnt about them
 
 
 def test_lio_applies_zero_velocity_updates_only_while_the_rig_rests():
