@@ -22,9 +22,8 @@ from services.lio.core.voxel_map import VoxelMap
 from tests.fixtures.shared_data import SHARED_DATA
 from umi3d.geometry import so3
 
-DATA = SHARED_DATA
-NEWER = DATA / "gtsam_points-testdata" / "newer_06"
-PAIR = DATA / "small_gicp-pair"
+NEWER = SHARED_DATA / "gtsam_points-testdata" / "newer_06"
+PAIR = SHARED_DATA / "small_gicp-pair"
 
 
 def need(path: Path) -> Path:
