@@ -52,14 +52,13 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname).1s %(name)s: %(message)s")
 
-    from services.robot.twin.slcan import SlcanAdapter
+    from services.robot.twin.slcan import PtyLink, SlcanAdapter, SocketLink
 
     # The link first: the robot service opens it as soon as it starts, and the placement takes a moment.
     channel = f"robot_twin_{args.arm}"
     twin_bus = can.Bus(interface="virtual", channel=channel)  # frames sent meanwhile wait in its queue
-    adapter = SlcanAdapter(
-        can.Bus(interface="virtual", channel=channel), args.link or args.run_dir / "robot-can", args.socket
-    ).start()
+    link = SocketLink(args.socket) if args.socket else PtyLink(args.link or args.run_dir / "robot-can")
+    adapter = SlcanAdapter(can.Bus(interface="virtual", channel=channel), link).start()
     print(f"ready {adapter.path}", flush=True)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):

@@ -1,15 +1,16 @@
-"""A USB-CAN adapter speaking SLCAN (Lawicel ASCII) on a pseudo-terminal, bridged to a python-can bus.
+"""A USB-CAN adapter speaking SLCAN (Lawicel ASCII), bridged to a python-can bus.
 
 This machine has no SocketCAN (dataflow.md §5.2), so a twin in another process is reached the way a
-CANable or an ARX `slcand` adapter is: the host opens `interface="slcan"` on the pty's slave end, this
-adapter holds the master end. Commands: `O`/`L` open, `C` close, `S0`–`S8` bitrate, `t`/`T` send a
-standard/extended frame (answered `z\\r`/`Z\\r`), anything else acked with `\\r`. Received frames go out as
-`tIIILDD…\\r` while the channel is open.
+CANable or an ARX `slcand` adapter is: the host opens `interface="slcan"` on the adapter's port.
+Commands: `O`/`L` open, `C` close, `S0`–`S8` bitrate, `t`/`T` send a standard/extended frame (answered
+`z\\r`/`Z\\r`), anything else acked with `\\r`. Received frames go out as `tIIILDD…\\r` while the channel
+is open.
 
-With `socket_path` the adapter listens on a Unix stream socket instead (the host opens `unix:PATH`): a
-pseudo-terminal hands every write to a kernel worker (`flush_to_ldisc` on `events_unbound`), which the
-busy deploy graph on two cores starved for up to 149 ms (perf sched trace, 2026-12-15); a socket
-delivers in the writer's own time. One host at a time; a host that reconnects is accepted again.
+Two links carry the bytes. `PtyLink`, a pseudo-terminal, is what a USB adapter looks like (the host
+opens its slave end). `SocketLink`, a Unix stream socket (the host opens `unix:PATH`), is for busy
+graphs: a pseudo-terminal hands every write to a kernel worker (`flush_to_ldisc` on `events_unbound`),
+which the deploy graph on two cores starved for up to 149 ms (perf sched trace, 2026-12-15); a socket
+delivers in the writer's own time.
 """
 
 from __future__ import annotations
@@ -24,31 +25,70 @@ from pathlib import Path
 import can
 
 
-class SlcanAdapter:
-    def __init__(self, bus: can.BusABC, link: Path | None = None, socket_path: Path | None = None):
-        self.bus = bus
-        self.socket_path = socket_path
-        self._listener: socket.socket | None = None
+class PtyLink:
+    """The master end of a pseudo-terminal; the host opens the slave end, `port` (or the symlink)."""
+
+    def __init__(self, symlink: Path | None = None) -> None:
+        self.fd, self._slave_fd = os.openpty()
+        tty.setraw(self.fd)
+        tty.setraw(self._slave_fd)  # raw: no echo, no CR/LF translation
+        self.port = os.ttyname(self._slave_fd)
+        self._symlink = symlink
+        if symlink is not None:
+            symlink.parent.mkdir(parents=True, exist_ok=True)
+            symlink.unlink(missing_ok=True)
+            symlink.symlink_to(self.port)
+        self.path = str(symlink) if symlink is not None else self.port
+
+    def wait_for_host(self, timeout_s: float) -> int | None:
+        return self.fd  # the slave end is there whether or not a host has opened it
+
+    def host_gone(self) -> bool:
+        """End of file: True when the adapter should stop (a pty does not come back)."""
+        return True
+
+    def close(self) -> None:
+        if self._symlink is not None:
+            self._symlink.unlink(missing_ok=True)
+        os.close(self.fd)
+        os.close(self._slave_fd)
+
+
+class SocketLink:
+    """A listening Unix stream socket: one host at a time; a host that reconnects is accepted again."""
+
+    def __init__(self, socket_path: Path) -> None:
+        socket_path.parent.mkdir(parents=True, exist_ok=True)
+        socket_path.unlink(missing_ok=True)
+        self._listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        self._listener.bind(str(socket_path))
+        self._listener.listen(1)
+        self._socket_path = socket_path
         self._conn: socket.socket | None = None
-        self.link = link
-        if socket_path is not None:
-            socket_path.parent.mkdir(parents=True, exist_ok=True)
-            socket_path.unlink(missing_ok=True)
-            self._listener = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-            self._listener.bind(str(socket_path))
-            self._listener.listen(1)
-            self.port = f"unix:{socket_path}"
-            self.master_fd: int | None = None  # the connected host's socket
-            self._slave_fd: int | None = None
-        else:
-            self.master_fd, self._slave_fd = os.openpty()
-            tty.setraw(self.master_fd)
-            tty.setraw(self._slave_fd)  # raw: no echo, no CR/LF translation
-            self.port = os.ttyname(self._slave_fd)
-        if link is not None and socket_path is None:
-            link.parent.mkdir(parents=True, exist_ok=True)
-            link.unlink(missing_ok=True)
-            link.symlink_to(self.port)
+        self.fd: int | None = None  # the connected host's socket
+        self.port = self.path = f"unix:{socket_path}"
+
+    def wait_for_host(self, timeout_s: float) -> int | None:
+        if self._conn is None and select.select([self._listener], [], [], timeout_s)[0]:
+            self._conn, _ = self._listener.accept()
+            self.fd = self._conn.fileno()
+        return self.fd
+
+    def host_gone(self) -> bool:
+        conn, self._conn, self.fd = self._conn, None, None
+        if conn is not None:
+            conn.close()
+        return False  # wait for the next host
+
+    def close(self) -> None:
+        self.host_gone()
+        self._listener.close()
+        self._socket_path.unlink(missing_ok=True)
+
+
+class SlcanAdapter:
+    def __init__(self, bus: can.BusABC, link: PtyLink | SocketLink) -> None:
+        self.bus, self.link = bus, link
         self.is_open = False
         self.frames_in = self.frames_out = 0
         self._write_lock = threading.Lock()
@@ -59,8 +99,14 @@ class SlcanAdapter:
         ]
 
     @property
+    def port(self) -> str:
+        """What the host opens (`SlcanBus(port)`)."""
+        return self.link.port
+
+    @property
     def path(self) -> str:
-        return str(self.link) if self.link is not None and self.socket_path is None else self.port
+        """What to tell a user: the pty's symlink if there is one, else the port."""
+        return self.link.path
 
     def start(self) -> SlcanAdapter:
         for t in self._threads:
@@ -72,29 +118,14 @@ class SlcanAdapter:
         for t in self._threads:
             t.join(timeout=1)
         self.bus.shutdown()
-        if self._listener is not None:
-            self._hang_up()
-            self._listener.close()
-            assert self.socket_path is not None
-            self.socket_path.unlink(missing_ok=True)
-            return
-        if self.link is not None:
-            self.link.unlink(missing_ok=True)
-        assert self.master_fd is not None and self._slave_fd is not None
-        os.close(self.master_fd)
-        os.close(self._slave_fd)
-
-    def _hang_up(self) -> None:
-        conn, self._conn, self.master_fd, self.is_open = self._conn, None, None, False
-        if conn is not None:
-            conn.close()
+        self.link.close()
 
     def _write(self, data: bytes) -> None:
         # A pty takes what fits in its buffer: loop, or a frame goes out cut in half.
         with self._write_lock:
             view = memoryview(data)
             while view:
-                fd = self.master_fd
+                fd = self.link.fd
                 if fd is None:  # no host connected: the frame goes nowhere, as on an unplugged adapter
                     return
                 try:
@@ -107,23 +138,20 @@ class SlcanAdapter:
     def _from_host(self) -> None:
         buf = b""
         while not self._stop.is_set():
-            if self.master_fd is None:  # socket mode, no host yet
-                assert self._listener is not None
-                if select.select([self._listener], [], [], 0.05)[0]:
-                    self._conn, _ = self._listener.accept()
-                    self.master_fd, buf = self._conn.fileno(), b""
+            fd = self.link.wait_for_host(0.05)
+            if fd is None:
+                buf = b""
                 continue
-            ready, _, _ = select.select([self.master_fd], [], [], 0.05)
-            if not ready:
+            if not select.select([fd], [], [], 0.05)[0]:
                 continue
             try:
-                chunk = os.read(self.master_fd, 4096)
+                chunk = os.read(fd, 4096)
             except OSError:
                 chunk = b""
             if not chunk:
-                if self._listener is None:
-                    return  # the pty is gone
-                self._hang_up()  # the host went away: wait for the next one
+                self.is_open = False
+                if self.link.host_gone():
+                    return
                 continue
             buf += chunk
             while b"\r" in buf:

@@ -4,7 +4,6 @@ adapter is an error; a host that reconnects to the socket is served again."""
 
 from __future__ import annotations
 
-import os
 import time
 import uuid
 
@@ -12,7 +11,7 @@ import can
 import pytest
 
 from services.robot.drivers.slcan import SlcanBus
-from services.robot.twin.slcan import SlcanAdapter
+from services.robot.twin.slcan import PtyLink, SlcanAdapter, SocketLink
 
 FRAMES = [
     can.Message(arbitration_id=0x001, data=bytes.fromhex("7FFF800012345678"), is_extended_id=False),
@@ -24,8 +23,8 @@ FRAMES = [
 @pytest.fixture(params=["pty", "unix"])
 def link(request, tmp_path):
     channel = f"slcan-test-{uuid.uuid4().hex}"
-    sock = tmp_path / "can.sock" if request.param == "unix" else None
-    adapter = SlcanAdapter(can.Bus(interface="virtual", channel=channel), socket_path=sock).start()
+    carrier = SocketLink(tmp_path / "can.sock") if request.param == "unix" else PtyLink()
+    adapter = SlcanAdapter(can.Bus(interface="virtual", channel=channel), carrier).start()
     far_end = can.Bus(interface="virtual", channel=channel)
     host = SlcanBus(adapter.port)
     deadline = time.monotonic() + 5
@@ -62,10 +61,7 @@ def test_frames_cross_both_ways_and_acks_are_skipped(link):
 def test_garbage_lines_are_counted_and_the_stream_goes_on(link):
     adapter, far_end, host = link
     garbage = b"t12\rxyz\rt1234zz\r\a"  # short, unknown, bad hex, error bell
-    if adapter.socket_path is None:
-        os.write(adapter.master_fd, garbage)
-    else:
-        adapter._conn.sendall(garbage)
+    adapter._write(garbage)  # as if the adapter itself sent it
     far_end.send(FRAMES[0])
     got = host.recv(timeout=2)
     assert got is not None and same(got, FRAMES[0])
@@ -83,7 +79,7 @@ def test_a_vanished_adapter_is_an_error_not_silence(link):
 
 def test_a_host_that_reconnects_to_the_socket_is_served_again(tmp_path):
     channel = f"slcan-test-{uuid.uuid4().hex}"
-    adapter = SlcanAdapter(can.Bus(interface="virtual", channel=channel), socket_path=tmp_path / "s").start()
+    adapter = SlcanAdapter(can.Bus(interface="virtual", channel=channel), SocketLink(tmp_path / "s")).start()
     far_end = can.Bus(interface="virtual", channel=channel)
     try:
         for _ in range(2):
