@@ -6,9 +6,9 @@ import threading
 import time
 
 from schemas import CameraTrigger, Image, TimeSync
-from services.camera.backends import Frame, make_backend
+from services.camera.backends import make_backend
 from services.camera.config import CameraConfig
-from services.camera.core import TriggerPairer, make_image
+from services.camera.core import EncodedFrame, TriggerPairer, encode_frame, make_image
 from umi3d.runtime.rigclock import RigClock
 from umi3d.runtime.service import Input, Node, Ports, run_service
 
@@ -43,24 +43,17 @@ def run(node: Node[CameraConfig]) -> None:
     backend.open()
     node.log.info("camera backend %s, %s", cfg.backend, f"JPEG q{quality}" if quality else "raw")
 
-    def publish(frame: Frame, start_ns: int, trigger_index: int) -> None:
-        image = make_image(
-            frame.pixels,
-            frame.encoding,
-            start_ns,
-            frame.exposure_ns or exposure_ns,
-            trigger_index,
-            frame.frame_counter,
-            quality,
-            node.id,
-        )
-        images.put(image)
+    def publish(frame: EncodedFrame, start_ns: int, trigger_index: int) -> None:
+        images.put(make_image(frame, start_ns, frame.exposure_ns or exposure_ns, trigger_index, node.id))
         node.health.set("frame_to_publish_ms", (time.time_ns() - frame.host_ns) / 1e6)
 
     try:
         while not node.stop.is_set():
             # A frame held for its trigger event is looked at again in 1 ms, not at the next frame.
-            frame = backend.read(0.001 if pairer.waiting else 0.05)
+            raw = backend.read(0.001 if pairer.waiting else 0.05)
+            # Encoded on arrival, before pairing: a frame whose trigger event is late waits while it is
+            # compressed, not after.
+            frame = encode_frame(raw, quality) if raw is not None else None
             if not backend.triggered:
                 if frame is not None:
                     free_run(node, clock, frame, publish, exposure_ns, cfg.opencv.latency_ms)
@@ -71,7 +64,7 @@ def run(node: Node[CameraConfig]) -> None:
                 paired = pairer.poll(time.time_ns(), clock.to_rig)
                 counts = dict(pairer.counts)
             for p in paired:
-                publish(p.frame, p.trigger_rig_ns + delay_ns, p.trigger_index)
+                publish(p.frame, p.trigger_rig_ns + delay_ns, p.trigger_index)  # an EncodedFrame
             for name, n in counts.items():
                 node.health.set(name, n)
     finally:

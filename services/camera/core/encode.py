@@ -1,11 +1,14 @@
-"""Frame -> schemas.Image: exposure stamps on the rig clock, and JPEG at the source if asked."""
+"""Frame -> schemas.Image: JPEG at the source if asked, exposure stamps on the rig clock."""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
 from schemas import Header, Image
+from services.camera.backends.base import Frame
 
 # OpenCV names Bayer layouts by the second row: its "BG" is the sensor layout RGGB.
 _DEMOSAIC = {
@@ -35,30 +38,40 @@ def encode_pixels(pixels: np.ndarray, encoding: str, jpeg_quality: int | None) -
     return jpeg.reshape(-1), "jpeg"
 
 
+@dataclass(frozen=True)
+class EncodedFrame(Frame):
+    """A frame whose `pixels` are already what gets published (`encoding` may be "jpeg"), with the
+    sensor's size. The service encodes each frame as it arrives, so the encoder runs while the frame
+    waits for its trigger event instead of after it."""
+
+    width: int = 0
+    height: int = 0
+
+
+def encode_frame(frame: Frame, jpeg_quality: int | None) -> EncodedFrame:
+    data, enc = encode_pixels(frame.pixels, frame.encoding, jpeg_quality)
+    height, width = frame.pixels.shape[:2]
+    return EncodedFrame(
+        data, enc, frame.frame_counter, frame.device_ns, frame.host_ns, frame.exposure_ns, width, height
+    )
+
+
 def make_image(
-    pixels: np.ndarray,
-    encoding: str,
-    exposure_start_ns: int,
-    exposure_ns: int,
-    trigger_index: int,
-    frame_counter: int,
-    jpeg_quality: int | None,
-    source: str,
+    frame: EncodedFrame, exposure_start_ns: int, exposure_ns: int, trigger_index: int, source: str
 ) -> Image:
     """An Image stamped at the middle of its exposure; `seq` is the trigger index (gaps = lost frames)."""
-    data, enc = encode_pixels(pixels, encoding, jpeg_quality)
     end = exposure_start_ns + exposure_ns
     header = Header(
         stamp_ns=(exposure_start_ns + end) // 2, seq=max(trigger_index, 0), frame_id="camera", source=source
     )
     return Image(
         header=header,
-        encoding=enc,
-        width=pixels.shape[1],
-        height=pixels.shape[0],  # type: ignore[arg-type]
+        encoding=frame.encoding,  # type: ignore[arg-type]
+        width=frame.width,
+        height=frame.height,
         exposure_start_ns=exposure_start_ns,
         exposure_end_ns=end,
         trigger_index=trigger_index,
-        frame_counter=frame_counter,
-        data=data,
+        frame_counter=frame.frame_counter,
+        data=frame.pixels,
     )

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from schemas import Image
+from services.camera.backends.base import Frame
 from services.camera.backends.sensor import mosaic
 from services.camera.backends.sources import PatternSource, read_index
-from services.camera.core import make_image, to_bgr
+from services.camera.core import encode_frame, make_image, to_bgr
 
 
 @pytest.mark.parametrize("layout", ["bayer_rggb8", "bayer_bggr8", "bayer_gbrg8", "bayer_grbg8"])
@@ -23,10 +24,11 @@ def test_each_bayer_layout_demosaics_to_the_colour_it_saw(layout: str) -> None:
 def test_pattern_index_survives_the_pipeline_and_stamps_are_the_exposure(quality, layout) -> None:  # type: ignore[no-untyped-def]
     card = PatternSource(1280, 1024, seed=1)
     pixels = card.render(0x5A3C_0F01, 0, 0, layout)
-    img = make_image(pixels, layout, 1_000_000_000, 5_000_000, 0x5A3C_0F01, 7, quality, "camera")
+    frame = encode_frame(Frame(pixels, layout, 7, None, 0), quality)
+    img = make_image(frame, 1_000_000_000, 5_000_000, 0x5A3C_0F01, "camera")
     assert img.exposure_start_ns == 1_000_000_000 and img.exposure_end_ns == 1_005_000_000
     assert img.header.stamp_ns == 1_002_500_000 and img.header.seq == img.trigger_index == 0x5A3C_0F01
-    assert (img.width, img.height) == (1280, 1024)
+    assert (img.width, img.height, img.frame_counter) == (1280, 1024, 7)
     if quality is None:
         assert img.encoding == layout and img.data.shape == (1024, 1280)
     else:
