@@ -44,7 +44,8 @@ class PtyLink:
         return self.fd  # the slave end is there whether or not a host has opened it
 
     def host_gone(self) -> bool:
-        """End of file: True when the adapter should stop (a pty does not come back)."""
+        """End of file: True, the adapter stops. A host closing its end causes none (the adapter holds
+        the slave end open too, so a restarted host is simply served again); only a pty that is gone."""
         return True
 
     def close(self) -> None:

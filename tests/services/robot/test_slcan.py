@@ -77,9 +77,11 @@ def test_a_vanished_adapter_is_an_error_not_silence(link):
             host.send(FRAMES[0])
 
 
-def test_a_host_that_reconnects_to_the_socket_is_served_again(tmp_path):
+@pytest.mark.parametrize("kind", ["pty", "unix"])
+def test_a_host_that_reconnects_is_served_again(tmp_path, kind):
     channel = f"slcan-test-{uuid.uuid4().hex}"
-    adapter = SlcanAdapter(can.Bus(interface="virtual", channel=channel), SocketLink(tmp_path / "s")).start()
+    carrier = SocketLink(tmp_path / "s") if kind == "unix" else PtyLink()
+    adapter = SlcanAdapter(can.Bus(interface="virtual", channel=channel), carrier).start()
     far_end = can.Bus(interface="virtual", channel=channel)
     try:
         for _ in range(2):
@@ -87,6 +89,9 @@ def test_a_host_that_reconnects_to_the_socket_is_served_again(tmp_path):
             host.send(FRAMES[2])
             got = far_end.recv(timeout=2)
             assert got is not None and same(got, FRAMES[2])
+            far_end.send(FRAMES[0])  # and back, once the adapter has read this host's `O`
+            back = host.recv(timeout=2)
+            assert back is not None and same(back, FRAMES[0])
             host.shutdown()
     finally:
         far_end.shutdown()
