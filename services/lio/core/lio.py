@@ -27,6 +27,7 @@ from services.lio.core.propagation import Segment, propagate
 from services.lio.core.quality import assess
 from services.lio.core.state import BA, BG, DIM, DIM_EXT, EXT_POS, EXT_ROT, GRAV, POS, ROT, VEL, State
 from services.lio.core.trajectory import Trajectory
+from services.lio.core.unobserved import UnobservedDirections
 from services.lio.core.voxel_map import VoxelMap
 from services.lio.core.zupt import PoseHistory, imu_still, zero_velocity_update
 from umi3d.geometry import so3
@@ -34,8 +35,9 @@ from umi3d.geometry import so3
 
 @dataclass(frozen=True)
 class Estimate:
-    """The result of one scan: the state at the scan end, its covariance and quality, and the
-    deskewed, downsampled scan in the world frame (the map snippet for the viewer)."""
+    """The result of one scan: the state at the scan end, its covariance as reported (the filter's,
+    grown along directions the LiDAR cannot see: unobserved.py) and quality, and the deskewed,
+    downsampled scan in the world frame (the map snippet for the viewer)."""
 
     stamp_ns: int
     state: State | None
@@ -93,6 +95,7 @@ class Lio:
         self.history = PoseHistory()
         self.still = False  # whether the last scan got a zero-velocity update
         self.drift = DriftCorrection()  # offline: the axial drift the ZUPTs revealed (drift.py)
+        self.unobserved = UnobservedDirections(params.degenerate_acc_std_m_s2)  # for the reported P
 
     # ---- inputs -----------------------------------------------------------------------------------
     def add_imu(self, t_ns: int, gyro, acc) -> bool:
@@ -125,6 +128,7 @@ class Lio:
             self.still = self.use_imu and self.params.zupt and self._is_still(x, result.weak)
             if self.use_imu:
                 self.drift.observe(x.stamp_ns, self.still, x.v, result.weak)
+                self.unobserved.update(x.stamp_ns, result.weak, self.still)
             if self.still:
                 x, P = zero_velocity_update(x, P, self.params.zupt_vel_std_m_s)
             if not {"diverged", "jump", "lost"} & set(quality.flags):  # a bad pose never enters the map
@@ -137,7 +141,11 @@ class Lio:
         if self.keep_trajectory_ns is not None:
             self.trajectory.trim_before(x.stamp_ns - self.keep_trajectory_ns)
         return Estimate(
-            x.stamp_ns, x, P, quality, points @ x.T_world_lidar[:3, :3].T + x.T_world_lidar[:3, 3]
+            x.stamp_ns,
+            x,
+            self.unobserved.reported(P, x.stamp_ns),
+            quality,
+            points @ x.T_world_lidar[:3, :3].T + x.T_world_lidar[:3, 3],
         )
 
     def _is_still(self, x: State, weak: np.ndarray) -> bool:
@@ -223,4 +231,4 @@ class Lio:
         if t_ns > newest:
             return PoseAt("not_yet", oldest_ns=lo, newest_ns=newest)
         x, P, _ = propagate(self.x, self.P, self.imu.samples().between(self.x.stamp_ns, t_ns), self.params)
-        return PoseAt("predicted", x.T_world_imu, P, lo, newest)
+        return PoseAt("predicted", x.T_world_imu, self.unobserved.reported(P, t_ns), lo, newest)

@@ -85,6 +85,12 @@ class LioParams(BaseModel):
     degenerate_min_eig: float = Field(20.0, gt=0, description="λ_min of Σ n nᵀ below this: degenerate")
     project_degenerate: bool = Field(True, description="no LiDAR update along unobservable directions")
     remap_max_ratio: float = Field(10.0, gt=0, description="unobservable: info ≤ this × plane-noise info")
+    degenerate_acc_std_m_s2: float = Field(
+        0.01,
+        ge=0,
+        description="reported covariance: 1σ acceleration error dead-reckoned along directions the LiDAR "
+        "cannot see (unobserved.py; g × 1 mrad of pitch error)",
+    )
     max_residual_rms_m: float = Field(0.05, gt=0, description="above: high_residual")
     max_jump_m: float = Field(0.10, gt=0, description="update correction above this: jump")
     max_jump_deg: float = Field(5.0, gt=0, description="update rotation correction above this: jump")

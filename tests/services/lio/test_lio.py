@@ -93,6 +93,19 @@ def test_corridor_is_flagged_degenerate_along_its_axis_and_held_by_the_imu(corri
     assert pos.max() < 0.02  # measured 2.5 mm
 
 
+def test_reported_covariance_along_the_corridor_grows_while_the_filter_stays(corridor):
+    lio, est = run(corridor)
+    tracked = [e for e in est if e.state is not None and "degenerate" in e.quality.flags]
+    first, last = tracked[0], tracked[-1]
+    # Dead reckoning since the rig left its static start (the last ZUPT, within 0.5 s of the first
+    # degenerate scan): σ = ½ · 0.01 m/s² · τ², measured 0.081 m after 4.0 s.
+    tau = (last.stamp_ns - first.stamp_ns) * 1e-9 - 0.5
+    assert np.sqrt(last.P[3, 3]) > 0.5 * 0.01 * tau**2 > 0.06
+    assert np.sqrt(lio.P[3, 3]) < 0.02  # the filter's own P claims millimetres (the reason for this)
+    across_up = np.abs(np.diag(last.P)[4:6] - np.diag(lio.P)[4:6])
+    assert np.all(across_up < 1e-4 * last.P[3, 3])  # grown along the axis only
+
+
 def test_corridor_without_solution_remapping_drifts_more(corridor):
     # Without remapping the LiDAR's spurious axial information (plane-fit noise) steers the estimate
     # along the axis: measured 43 cm over these 5 s against 2.5 mm with it (ZUPT changes neither: the
