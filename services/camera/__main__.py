@@ -23,7 +23,7 @@ def run(node: Node[CameraConfig]) -> None:
     exposure_ns, delay_ns = round(cfg.exposure_us * 1000), round(cfg.exposure_delay_us * 1000)
     quality = cfg.jpeg_quality if cfg.encoding == "jpeg" else None
     clock = RigClock()
-    pairer = TriggerPairer(
+    pairer: TriggerPairer[EncodedFrame] = TriggerPairer(
         delay_ns + exposure_ns,
         max_latency_ns=round(cfg.max_frame_latency_ms * 1e6),
         timeout_ns=round(cfg.pair_timeout_ms * 1e6),
@@ -64,7 +64,7 @@ def run(node: Node[CameraConfig]) -> None:
                 paired = pairer.poll(time.time_ns(), clock.to_rig)
                 counts = dict(pairer.counts)
             for p in paired:
-                publish(p.frame, p.trigger_rig_ns + delay_ns, p.trigger_index)  # an EncodedFrame
+                publish(p.frame, p.trigger_rig_ns + delay_ns, p.trigger_index)
             for name, n in counts.items():
                 node.health.set(name, n)
     finally:

@@ -16,15 +16,19 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Generic, TypeVar
 
 from services.camera.backends.base import Frame
 
 WAIT = "wait"
+# The pairer only reads a frame's counter and stamps, so it hands back whatever Frame it was given (the
+# service gives it frames already encoded).
+F = TypeVar("F", bound=Frame)
 
 
 @dataclass(frozen=True)
-class Paired:
-    frame: Frame
+class Paired(Generic[F]):
+    frame: F
     trigger_index: int
     trigger_rig_ns: int
     interpolated: bool = False  # the trigger's event never came; its time is from the grid
@@ -38,7 +42,7 @@ class _Last:
     counter: int
 
 
-class TriggerPairer:
+class TriggerPairer(Generic[F]):
     """Feed triggers and frames in any interleaving; `poll()` returns frames paired, in order."""
 
     def __init__(
@@ -56,7 +60,7 @@ class TriggerPairer:
         self.event_wait_ns = event_wait_ns
         self._triggers: dict[int, int] = {}
         self._from_grid: dict[int, int] = {}  # trigger index -> the grid time a frame took (event missing)
-        self._frames: deque[Frame] = deque()
+        self._frames: deque[F] = deque()
         self._offset: int | None = None
         self._last: _Last | None = None
         self._accounted: int | None = None  # highest trigger index whose fate is decided
@@ -71,7 +75,7 @@ class TriggerPairer:
         self._triggers[index] = rig_ns
         _keep_newest(self._triggers)
 
-    def add_frame(self, frame: Frame) -> None:
+    def add_frame(self, frame: F) -> None:
         self._frames.append(frame)
 
     @property
@@ -81,8 +85,8 @@ class TriggerPairer:
 
     # -- pairing -------------------------------------------------------------------------------------------
 
-    def poll(self, now_host_ns: int, to_rig: Callable[[int], int | None]) -> list[Paired]:
-        out: list[Paired] = []
+    def poll(self, now_host_ns: int, to_rig: Callable[[int], int | None]) -> list[Paired[F]]:
+        out: list[Paired[F]] = []
         while self._frames:
             f = self._frames[0]
             late = now_host_ns - f.host_ns > self.timeout_ns
@@ -111,7 +115,7 @@ class TriggerPairer:
         self._expire(now_host_ns, to_rig)
         return out
 
-    def _index_of(self, f: Frame, to_rig: Callable[[int], int | None]) -> tuple[int | str | None, bool]:
+    def _index_of(self, f: F, to_rig: Callable[[int], int | None]) -> tuple[int | str | None, bool]:
         """(trigger index, WAIT or None to drop; whether the counter disagreed). Changes no state except
         for a frame it drops, so a frame that waits can be looked at again."""
         last = self._last
@@ -134,7 +138,7 @@ class TriggerPairer:
         self._count("frame_without_trigger")  # between two trigger slots: not a frame of ours
         return None, False
 
-    def _lock(self, f: Frame, to_rig: Callable[[int], int | None]) -> int | str | None:
+    def _lock(self, f: F, to_rig: Callable[[int], int | None]) -> int | str | None:
         """The trigger whose exposure ended last before the frame arrived (within max_latency)."""
         arrival = to_rig(f.host_ns)
         if arrival is None or not self._triggers:
@@ -163,7 +167,7 @@ class TriggerPairer:
         _keep_newest(self._from_grid)  # of events that never came
         return grid_ns, True
 
-    def _commit(self, f: Frame, k: int, rig_ns: int, interpolated: bool) -> Paired:
+    def _commit(self, f: F, k: int, rig_ns: int, interpolated: bool) -> Paired[F]:
         if self._last is None or 0 <= f.frame_counter < self._last.counter:
             self._accounted = k - 1  # a new lock: triggers before the camera's first frame are not misses
         if self._accounted is not None and k > self._accounted + 1:
