@@ -6,7 +6,6 @@ import json
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -15,6 +14,7 @@ import zenoh
 
 from schemas import Health
 from schemas.base import Message
+from tests.fixtures.collector import Collector
 from tests.fixtures.messages import examples
 from umi3d.runtime import codec, keys
 from umi3d.runtime.bus import Bus, BusConfig
@@ -22,26 +22,6 @@ from umi3d.runtime.launcher import free_port
 
 RIG = "test"
 ECHO = Path(__file__).with_name("echo_peer.py")
-
-
-class Collector:
-    def __init__(self) -> None:
-        self.items: list[Message] = []
-        self.cond = threading.Condition()
-
-    def __call__(self, msg: Message) -> None:
-        with self.cond:
-            self.items.append(msg)
-            self.cond.notify_all()
-
-    def wait_for(self, pred, timeout: float = 10.0):  # type: ignore[no-untyped-def]
-        deadline = time.monotonic() + timeout
-        with self.cond:
-            while True:
-                found = [m for m in self.items if pred(m)]
-                if found or time.monotonic() > deadline:
-                    return found
-                self.cond.wait(0.1)
 
 
 @pytest.fixture

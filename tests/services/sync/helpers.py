@@ -6,39 +6,17 @@ import json
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 from schemas.base import Message
+from tests.fixtures.collector import Collector
 from umi3d.runtime import keys
 from umi3d.runtime.bus import Bus, BusConfig
 from umi3d.runtime.launcher import free_port
 from umi3d.sim.clock import RigClockModel
 
 RIG = "test"
-
-
-class Collector:
-    """Messages of one stream, as they come."""
-
-    def __init__(self) -> None:
-        self.items: list[Message] = []
-        self.cond = threading.Condition()
-
-    def __call__(self, msg: Message) -> None:
-        with self.cond:
-            self.items.append(msg)
-            self.cond.notify_all()
-
-    def wait_for(self, pred, timeout: float = 10.0) -> list[Message]:  # type: ignore[no-untyped-def]
-        deadline = time.monotonic() + timeout
-        with self.cond:
-            while True:
-                found = [m for m in self.items if pred(m)]
-                if found or time.monotonic() > deadline:
-                    return found
-                self.cond.wait(0.1)
 
 
 class Rig:
