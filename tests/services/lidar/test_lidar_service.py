@@ -8,7 +8,6 @@ from the LiDAR's address and ports — that hostile datagrams are counted by kin
 from __future__ import annotations
 
 import json
-import signal
 import socket
 import subprocess
 import sys
@@ -24,6 +23,7 @@ from schemas import Health, Imu, PointCloud
 from services.lidar.core import control as c
 from services.lidar.core import packet as p
 from services.lidar.twin_truth import Truth
+from tests.fixtures.processes import interrupt
 from umi3d.runtime import keys
 from umi3d.runtime.bus import Bus, BusConfig
 from umi3d.runtime.launcher import free_port
@@ -81,17 +81,6 @@ def wait_alive(bus: Bus, proc: subprocess.Popen[str]) -> None:
         time.sleep(0.1)
 
 
-def stop(proc: subprocess.Popen[str]) -> str:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    return proc.stdout.read() if proc.stdout else ""
-
-
 @dataclass
 class Run:
     got: Received
@@ -118,11 +107,11 @@ def e2e(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Run]:
     try:
         twin.wait(STREAM_S * 8 + 60)  # the world may sample slower than real time on a busy machine
         time.sleep(0.5)
-        rc_log = stop(service)
+        rc_log = interrupt(service)
         yield Run(got, Truth.load(truth_path), service.returncode, rc_log)
     finally:
-        stop(twin)
-        stop(service)
+        interrupt(twin)
+        interrupt(service)
         bus.close()
 
 
@@ -220,7 +209,7 @@ def test_hostile_datagrams_are_counted_by_kind_and_the_service_keeps_publishing(
         points.close()
         intruder.close()
         bus.close()
-        stop(service)
+        interrupt(service)
 
 
 def valid_packet(i: int) -> bytes:

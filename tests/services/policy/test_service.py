@@ -6,7 +6,6 @@ reports inference latency in its health."""
 from __future__ import annotations
 
 import json
-import signal
 import subprocess
 import sys
 import time
@@ -21,6 +20,7 @@ from services.policy.core.runner import model_inputs
 from services.policy.model.checkpoint import save_policy
 from services.policy.model.config import ModelConfig
 from services.policy.model.policy import DiffusionPolicy
+from tests.fixtures.processes import interrupt
 from tests.services.policy.helpers import FPS, TINY, rig_yaml, small_camera, tiny_dataset, tiny_episodes
 from tests.services.policy.test_assemble import robot_states
 from umi3d.runtime import keys
@@ -74,13 +74,7 @@ def server(recorded):  # type: ignore[no-untyped-def]
         assert proc.poll() is None, proc.stdout.read() if proc.stdout else ""
         yield bus, proc
     finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(15)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-        log = proc.stdout.read() if proc.stdout else ""
+        log = interrupt(proc)
         bus.close()
         print(log[-3000:])
     assert proc.returncode == 0, log[-3000:]

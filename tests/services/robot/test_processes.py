@@ -21,6 +21,7 @@ from services.robot.core.controller import Controller, ControllerSettings
 from services.robot.drivers.canbus import CanConfig, make_driver, open_bus
 from services.robot.loop import ControlLoop
 from services.robot.replay import pick_and_place, policy_chunks
+from tests.fixtures.processes import interrupt
 from umi3d.runtime import keys
 from umi3d.runtime.bus import Bus, BusConfig
 from umi3d.runtime.launcher import free_port
@@ -39,17 +40,6 @@ def start_twin(arm: str, link: Path) -> subprocess.Popen[str]:
     line = proc.stdout.readline()
     assert line.startswith("ready"), line
     return proc
-
-
-def stop(proc: subprocess.Popen[str]) -> str:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    return proc.stdout.read() if proc.stdout else ""
 
 
 @pytest.mark.realtime  # arm loss over SLCAN within 150 ms
@@ -96,7 +86,7 @@ def test_twin_in_another_process_over_slcan(tmp_path, arm):
     finally:
         loop.stop()
         driver.close()
-        stop(twin)
+        interrupt(twin, 10)
 
 
 @pytest.fixture
@@ -118,10 +108,10 @@ def service(tmp_path) -> Iterator[tuple[Bus, subprocess.Popen[str], int]]:  # ty
         assert time.monotonic() < deadline, "robot service never came up"
         time.sleep(0.1)
     yield bus, proc, port
-    log = stop(proc)
+    log = interrupt(proc, 10)
     print(log[-3000:])
     bus.close()
-    stop(twin)
+    interrupt(twin, 10)
     assert proc.returncode == 0, log
 
 

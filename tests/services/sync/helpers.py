@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import signal
 import subprocess
 import sys
 import time
@@ -11,6 +10,7 @@ from pathlib import Path
 
 from schemas.base import Message
 from tests.fixtures.collector import Collector
+from tests.fixtures.processes import interrupt
 from umi3d.runtime import keys
 from umi3d.runtime.bus import Bus, BusConfig
 from umi3d.runtime.launcher import free_port
@@ -96,11 +96,5 @@ class Rig:
 
     def close(self) -> None:
         for proc in reversed(list(self.procs.values())):
-            if proc.poll() is None:
-                proc.send_signal(signal.SIGINT)
-                try:
-                    proc.wait(10)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
-                    proc.wait(5)
+            interrupt(proc, 10)
         self.bus.close()
