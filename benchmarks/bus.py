@@ -39,18 +39,17 @@ def make_case(name: str, seq: int, stamp_ns: int, buffers: dict[str, bytearray])
         return EpisodeEvent(header=h, kind="status", note="x" * 880)
     if name == "imu_200hz":
         return Imu(header=h, gyro=(0.01, -0.02, 0.03), acc=(0.0, 0.0, 9.81))
-    if name in ("image_raw_20hz", "image_jpeg_20hz"):
-        raw = name == "image_raw_20hz"
-        data = np.frombuffer(buffers[name], np.uint8)
+    if name in IMAGE_SHAPES:
+        encoding, shape = IMAGE_SHAPES[name]
         return Image(
             header=h,
-            encoding="rgb8" if raw else "jpeg",
+            encoding=encoding,
             width=1280,
             height=1024,
             exposure_start_ns=stamp_ns,
             exposure_end_ns=stamp_ns,
             trigger_index=seq,
-            data=data.reshape(1024, 1280, 3) if raw else data,
+            data=np.frombuffer(buffers[name], np.uint8).reshape(shape),
         )
     if name == "cloud_20k_10hz":
         c = buffers["cloud"]
@@ -66,9 +65,17 @@ def make_case(name: str, seq: int, stamp_ns: int, buffers: dict[str, bytearray])
     raise KeyError(name)
 
 
+# The camera's own raw frame is its Bayer mosaic (1.3 MB, what `encoding: raw` publishes); RGB (3.9 MB) is
+# what the official stack writes after demosaicing.
+IMAGE_SHAPES = {
+    "image_bayer_20hz": ("bayer_rggb8", (1024, 1280)),
+    "image_raw_20hz": ("rgb8", (1024, 1280, 3)),
+    "image_jpeg_20hz": ("jpeg", (JPEG_BYTES,)),
+}
 CASES = {  # name: (rate_hz, schema)
     "small_1kb": (100.0, EpisodeEvent),
     "imu_200hz": (200.0, Imu),
+    "image_bayer_20hz": (20.0, Image),
     "image_raw_20hz": (20.0, Image),
     "image_jpeg_20hz": (20.0, Image),
     "cloud_20k_10hz": (10.0, PointCloud),
@@ -79,8 +86,10 @@ def buffers() -> dict:  # type: ignore[type-arg]
     rng = np.random.default_rng(0)
     n = 20_000
     return {
-        "image_raw_20hz": bytearray(rng.integers(0, 256, 1280 * 1024 * 3, dtype=np.uint8).tobytes()),
-        "image_jpeg_20hz": bytearray(rng.integers(0, 256, JPEG_BYTES, dtype=np.uint8).tobytes()),
+        **{
+            name: bytearray(rng.integers(0, 256, int(np.prod(shape)), dtype=np.uint8).tobytes())
+            for name, (_, shape) in IMAGE_SHAPES.items()
+        },
         "cloud": _cloud_arrays(rng, n),
     }
 
