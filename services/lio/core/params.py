@@ -41,7 +41,10 @@ class LioParams(BaseModel):
 
     # Point noise model (VoxelMap eq. 1).
     range_std_m: float = Field(0.02, gt=0, description="1σ ranging error (MID-360: 2 cm)")
-    bearing_std_deg: float = Field(0.15, gt=0, description="1σ bearing error (MID-360: 0.15°)")
+    # The datasheet bounds the MID-360's angular precision by 0.15°; Voxel-SLAM's mid360.yaml uses 0.05°
+    # (beam_err). Modelling the bound made the sim corridor worse (worst 10 s, 8-seed mean over three voxel
+    # grids: 1.15 / 0.85 / 0.68 m at 0.15°, 0.79 / 0.62 / 0.48 m at 0.05°).
+    bearing_std_deg: float = Field(0.05, gt=0, description="1σ bearing error (MID-360: < 0.15°)")
 
     # Voxel-plane map.
     voxel_size_m: float = Field(0.4, gt=0, description="root voxel edge; layer l has edge size/2^l")

@@ -40,3 +40,23 @@ def test_nothing_is_corrected_where_every_direction_is_observed():
     T = poses(np.ones((4, 3)))
     assert drift.ramps == []
     np.testing.assert_array_equal(drift.apply(np.arange(4) * 100_000_000, T), T)
+
+
+def test_a_ramp_starts_where_the_lidar_last_saw_the_direction():
+    # A door panel seen edge-on for the last second of a 5 s motion: before that the LiDAR held the axis,
+    # so the velocity error the rest finds grew over that second only, and only it is corrected.
+    t_ns = np.arange(0, 7_000_000_000, 100_000_000)
+    t = t_ns * 1e-9
+    drift = DriftCorrection()
+    for tk, tt in zip(t_ns, t):
+        still = tt < 1.0 or tt >= 6.0
+        weak = AXIS if 5.0 <= tt < 6.5 else np.zeros((3, 0))
+        v_before = np.array([0.02, 0.0, 0.0]) if 1.0 <= tt <= 6.0 else np.zeros(3)  # what the ZUPT finds
+        drift.observe(int(tk), still, v_before, weak)
+    assert len(drift.ramps) == 1
+    t0, t1, dv = drift.ramps[0]
+    assert (t0, t1) == (4_900_000_000, 6_000_000_000)  # the last observed scan, not the rest at 0.9 s
+    np.testing.assert_allclose(dv, [0.02, 0.0, 0.0])
+    offset = drift.offset(t_ns)
+    assert np.all(offset[t < 4.95] == 0.0)  # observed poses stay where the LiDAR put them
+    np.testing.assert_allclose(offset[-1], [0.02 * 1.1 / 2, 0.0, 0.0])

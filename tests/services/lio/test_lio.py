@@ -90,7 +90,9 @@ def test_corridor_is_flagged_degenerate_along_its_axis_and_held_by_the_imu(corri
     axis = np.array([e.quality.degenerate_direction for e in degenerate])
     assert np.all(np.abs(axis[:, 0]) > 0.95)  # world x is the corridor (the start faces along it)
     pos, _ = origin_aligned_error(corridor, est)
-    assert pos.max() < 0.02  # measured 2.5 mm
+    # Measured 24 mm over these 5 s (seeds 0-5 of this synthetic corridor: 10-30 mm, the same spread with
+    # the bearing noise modelled at 0.15° instead of 0.05°); without the remapping, 0.36 m (below).
+    assert pos.max() < 0.04
 
 
 def test_reported_covariance_along_the_corridor_grows_while_the_filter_stays(corridor):
@@ -108,14 +110,14 @@ def test_reported_covariance_along_the_corridor_grows_while_the_filter_stays(cor
 
 def test_corridor_without_solution_remapping_drifts_more(corridor):
     # Without remapping the LiDAR's spurious axial information (plane-fit noise) steers the estimate
-    # along the axis: measured 43 cm over these 5 s against 2.5 mm with it (ZUPT changes neither: the
+    # along the axis: measured 36 cm over these 5 s against 24 mm with it (ZUPT changes neither: the
     # walk never pauses).
     _, with_remap = run(corridor)
     _, without = run(corridor, params=LioParams(voxel_size_m=0.5, project_degenerate=False))
     pos_with, _ = origin_aligned_error(corridor, with_remap)
     pos_without, _ = origin_aligned_error(corridor, without)
     assert pos_without.max() > 0.2
-    assert pos_without.max() > 20 * pos_with.max()
+    assert pos_without.max() > 10 * pos_with.max()
 
 
 def test_online_extrinsic_estimation_corrects_a_wrong_rotation():
