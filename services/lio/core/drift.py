@@ -36,7 +36,7 @@ class DriftCorrection:
             # The error grew only while the LiDAR could not see the direction: from the previous rest, or
             # from the last scan that observed it if that came later (a door panel seen edge-on for the
             # last 1.5 s of a 5 s motion: spreading its ramp over 5 s moved observed poses by 4 cm).
-            t0 = max(self._last_still_ns, self._last_observed_ns or self._last_still_ns)
+            t0 = max(self._last_still_ns, self._last_observed_ns or 0)
             dv = weak @ (weak.T @ np.asarray(v_before, float))
             self.ramps.append((t0, stamp_ns, dv))
         if still:
