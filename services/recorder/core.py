@@ -207,7 +207,8 @@ class Recorder:
 
     def _file(self, stream: str, msg: Message, receive_ns: int) -> None:
         stamp = msg.header.stamp_ns
-        if by_arrival(msg):
+        arrival = by_arrival(msg)
+        if arrival:
             target = self.recording_episode
         else:
             self.latest[stream] = max(stamp, self.latest.get(stream, stamp))
@@ -217,7 +218,7 @@ class Recorder:
                 if target is None and ep.contains(stamp):
                     target = ep
         if target is None:
-            late = any(a <= stamp < b for a, b in self._closed) and not by_arrival(msg)
+            late = not arrival and any(a <= stamp < b for a, b in self._closed)
             (self.late if late else self.outside)[stream] += 1
         else:
             try:

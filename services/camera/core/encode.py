@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import cv2
 import numpy as np
@@ -51,9 +51,8 @@ class EncodedFrame(Frame):
 def encode_frame(frame: Frame, jpeg_quality: int | None) -> EncodedFrame:
     data, enc = encode_pixels(frame.pixels, frame.encoding, jpeg_quality)
     height, width = frame.pixels.shape[:2]
-    return EncodedFrame(
-        data, enc, frame.frame_counter, frame.device_ns, frame.host_ns, frame.exposure_ns, width, height
-    )
+    kept = {f.name: getattr(frame, f.name) for f in fields(Frame)}  # by name: survives a new Frame field
+    return EncodedFrame(**{**kept, "pixels": data, "encoding": enc}, width=width, height=height)
 
 
 def make_image(
