@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from services.lio.core.rows import rows
 from umi3d.geometry import so3
 
 
@@ -60,7 +61,7 @@ class PointNoise:
 
     def jacobian(self, index: np.ndarray, normals: np.ndarray) -> np.ndarray:
         """Rows ∂(nᵀ p_W)/∂(δθ, δp) = [([p_I]× Rᵀ n)ᵀ, nᵀ] (N×6)."""
-        p, m = self.points_imu[index], normals @ self.R
+        p, m = rows(self.points_imu, index), normals @ self.R
         H = np.empty((len(index), 6))
         H[:, 0] = p[:, 1] * m[:, 2] - p[:, 2] * m[:, 1]  # p × m, spelled out (np.cross is slower)
         H[:, 1] = p[:, 2] * m[:, 0] - p[:, 0] * m[:, 2]
@@ -70,7 +71,7 @@ class PointNoise:
 
     def variance(self, index: np.ndarray, normals: np.ndarray, with_pose: bool = True) -> np.ndarray:
         m = normals @ self.R_wl
-        var = np.einsum("ni,ni->n", np.einsum("nij,nj->ni", self.cov_lidar[index], m), m)
+        var = np.einsum("ni,ni->n", np.einsum("nij,nj->ni", rows(self.cov_lidar, index), m), m)
         if with_pose and self.P_pose is not None:
             h = self.jacobian(index, normals)
             var += np.einsum("ni,ni->n", h @ self.P_pose, h)

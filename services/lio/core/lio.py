@@ -25,6 +25,7 @@ from services.lio.core.params import LioParams
 from services.lio.core.preprocess import Scan, downsample
 from services.lio.core.propagation import Segment, propagate
 from services.lio.core.quality import assess
+from services.lio.core.rows import rows
 from services.lio.core.state import BA, BG, DIM, DIM_EXT, EXT_POS, EXT_ROT, GRAV, POS, ROT, VEL, State
 from services.lio.core.trajectory import Trajectory
 from services.lio.core.unobserved import UnobservedDirections
@@ -205,13 +206,14 @@ class Lio:
 
     def _insert(self, x: State, P: np.ndarray, points_lidar: np.ndarray, cov_lidar: np.ndarray) -> None:
         p_imu = x.lidar_to_imu(points_lidar)
-        cov_w = world_covariance(p_imu, cov_lidar, x.R @ x.R_il, x.R, P[:6, :6])
         p_world = p_imu @ x.R.T + x.p
         # The map is a window of map_radius_m around the rig: points beyond it are not inserted, and
         # voxels left behind are evicted once some lie 25 % beyond it (in batches, not every scan).
         radius = self.params.map_radius_m
-        near = np.max(np.abs(p_world - x.p), axis=1) <= radius
-        self.map.insert(p_world[near], cov_w[near])
+        near = np.flatnonzero(np.max(np.abs(p_world - x.p), axis=1) <= radius)
+        new = near[self.map.accepts(rows(p_world, near))]
+        cov_w = world_covariance(rows(p_imu, new), rows(cov_lidar, new), x.R @ x.R_il, x.R, P[:6, :6])
+        self.map.insert(rows(p_world, new), cov_w)
         if self.map.farthest(x.p) > 1.25 * radius:
             self.map.evict_far(x.p, radius)
 

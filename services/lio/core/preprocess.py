@@ -8,6 +8,7 @@ import numpy as np
 
 from schemas import PointCloud
 from services.lio.core.params import LioParams
+from services.lio.core.rows import rows, rows_where
 
 _BIAS = 1 << 20  # voxel indices fit in 21 bits each: ±2^20 voxels
 
@@ -44,7 +45,7 @@ def downsample(scan: Scan, params: LioParams) -> tuple[np.ndarray, np.ndarray]:
     """Points kept for matching (one per voxel) and their stamps, in time order."""
     r = np.linalg.norm(scan.points, axis=1)
     keep = np.isfinite(r) & (r > params.min_range_m) & (r < params.max_range_m)
-    pts, t = scan.points[keep], scan.t_ns[keep]
+    pts, t = rows_where(scan.points, keep), scan.t_ns[keep]
     if len(pts) == 0:
         return pts, t
     keys = pack_keys(np.floor(pts / params.downsample_m))
@@ -56,4 +57,4 @@ def downsample(scan: Scan, params: LioParams) -> tuple[np.ndarray, np.ndarray]:
     if len(first) > params.max_points:  # a regular, deterministic thinning keeps the spatial spread
         first = first[np.linspace(0, len(first) - 1, params.max_points).astype(int)]
     first = np.sort(first)
-    return pts[first], t[first]
+    return rows(pts, first), t[first]

@@ -14,6 +14,7 @@ import numpy as np
 
 from services.lio.core.imu_buffer import ImuSamples
 from services.lio.core.params import LioParams
+from services.lio.core.rows import rows
 from services.lio.core.state import BA, BG, GRAV, POS, ROT, VEL, State
 from umi3d.geometry import so3
 
@@ -34,8 +35,8 @@ class Segment:
         t_ns = np.asarray(t_ns, np.int64)
         k = np.clip(np.searchsorted(self.t_ns, t_ns, side="right") - 1, 0, len(self.omega) - 1)
         tau = ((t_ns - self.t_ns[k]) * 1e-9)[:, None]
-        R = self.R[k] @ so3.exp(self.omega[k] * tau)
-        p = self.p[k] + self.v[k] * tau + 0.5 * self.acc_world[k] * tau**2
+        R = rows(self.R, k) @ so3.exp(rows(self.omega, k) * tau)
+        p = rows(self.p, k) + rows(self.v, k) * tau + 0.5 * rows(self.acc_world, k) * tau**2
         return R, p
 
 

@@ -22,6 +22,7 @@ from services.lio.core.covariance import PointNoise
 from services.lio.core.params import LioParams
 from services.lio.core.plane import N_SUMS, fit_planes, plane_variance, point_sums, variance_form
 from services.lio.core.preprocess import pack_keys
+from services.lio.core.rows import rows, rows_where
 
 
 class _Layer:
@@ -118,7 +119,7 @@ class Match:
     def evaluate(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Residuals and plane variances of the matched points (`points` = all query points, moved)."""
         return plane_variance(
-            points[self.index], self.normal, self.center, self.var_nn, self.var_nq, self.var_qq
+            rows(points, self.index), self.normal, self.center, self.var_nn, self.var_nq, self.var_qq
         )
 
 
@@ -141,22 +142,41 @@ class VoxelMap:
         for depth, layer in enumerate(self.layers):
             if len(idx) == 0:
                 break
-            slots = layer.find_or_add(layer.voxel_keys(points[idx]), points[idx])
-            self._accumulate(layer, slots, points[idx], cov[idx])
+            at = rows(points, idx)
+            slots = layer.find_or_add(layer.voxel_keys(at), at)
+            self._accumulate(layer, slots, at, rows(cov, idx))
             if depth < len(self.layers) - 1:
                 idx = idx[layer.split[slots]]
+
+    def accepts(self, points: np.ndarray) -> np.ndarray:
+        """Which world points (N×3) `insert` would still add to a voxel: their voxel is new or not yet
+        full, at the first layer whose voxel has not been split. Once a place is mapped most points land
+        in full voxels (94 % in the sim curtain), so the caller computes covariances for these alone."""
+        wanted = np.zeros(len(points), bool)
+        idx = np.arange(len(points))
+        for layer in self.layers:
+            if len(idx) == 0:
+                break
+            slots = layer.find(layer.voxel_keys(rows(points, idx)))
+            known = slots >= 0
+            slots = np.where(known, slots, 0)
+            split = known & layer.split[slots]
+            full = known & (layer.count[slots] >= self.params.max_points_per_voxel)
+            wanted[idx[~split & ~full]] = True
+            idx = idx[split]
+        return wanted
 
     def _accumulate(self, layer: _Layer, slots: np.ndarray, points: np.ndarray, cov: np.ndarray) -> None:
         p = self.params
         open_ = (layer.count[slots] < p.max_points_per_voxel) & ~layer.split[slots]
-        slots, points, cov = slots[open_], points[open_], cov[open_]
+        slots, points, cov = slots[open_], rows_where(points, open_), rows_where(cov, open_)
         if len(slots) == 0:
             return
         order = np.argsort(slots, kind="stable")
-        slots, points, cov = slots[order], points[order], cov[order]
+        slots, points, cov = slots[order], rows(points, order), rows(cov, order)
         starts = np.flatnonzero(np.r_[True, slots[1:] != slots[:-1]])
         touched = slots[starts]
-        sums = point_sums(points - layer.origin[slots], cov)
+        sums = point_sums(points - rows(layer.origin, slots), cov)
         layer.sums[touched] += np.add.reduceat(sums, starts, axis=0)
         layer.count[touched] = layer.sums[touched, 0].astype(np.int64)
         n, fitted = layer.count[touched], layer.fitted_at[touched]
@@ -166,14 +186,14 @@ class VoxelMap:
         ]
         if len(due) == 0:
             return
-        fit = fit_planes(layer.sums[due])
+        fit = fit_planes(rows(layer.sums, due))
         lam = fit.eigvals
         planar = (lam[:, 0] < p.plane_max_eigen_m2) & (
             lam[:, 1] > p.plane_min_ratio * np.maximum(lam[:, 0], 1e-12)
         )
         layer.fitted_at[due] = layer.count[due]
         layer.is_plane[due] = planar
-        layer.normal[due], layer.center[due] = fit.normal, fit.center + layer.origin[due]
+        layer.normal[due], layer.center[due] = fit.normal, fit.center + rows(layer.origin, due)
         layer.cov[due], layer.eigvals[due] = fit.cov, lam
         layer.var_nn[due], layer.var_nq[due], layer.var_qq[due] = variance_form(fit.normal, fit.cov)
         if layer is not self.layers[-1]:
@@ -210,21 +230,22 @@ class VoxelMap:
         for depth, layer in enumerate(self.layers):
             if len(look) == 0:
                 break
-            slots = layer.find(layer.voxel_keys(points[look]))
+            slots = layer.find(layer.voxel_keys(rows(points, look)))
             exists = slots >= 0
             planar = exists.copy()
             planar[exists] = layer.is_plane[slots[exists]]
             cand, s = look[planar], slots[planar]
             if len(cand):
+                normal = rows(layer.normal, s)
                 r, var = plane_variance(
-                    points[cand],
-                    layer.normal[s],
-                    layer.center[s],
-                    layer.var_nn[s],
-                    layer.var_nq[s],
-                    layer.var_qq[s],
+                    rows(points, cand),
+                    normal,
+                    rows(layer.center, s),
+                    rows(layer.var_nn, s),
+                    rows(layer.var_nq, s),
+                    rows(layer.var_qq, s),
                 )
-                var += noise.variance(cand, layer.normal[s])
+                var += noise.variance(cand, normal)
                 score = -0.5 * np.log(var) - 0.5 * r * r / var
                 better = (r * r < gate_sigma**2 * var) & (score > best[cand])
                 c = cand[better]
@@ -245,6 +266,6 @@ class VoxelMap:
         for depth, layer in enumerate(self.layers):
             sel = best_layer[index] == depth
             s = best_slot[index[sel]]
-            normal[sel], center[sel] = layer.normal[s], layer.center[s]
-            A[sel], b[sel], c[sel] = layer.var_nn[s], layer.var_nq[s], layer.var_qq[s]
+            normal[sel], center[sel] = rows(layer.normal, s), rows(layer.center, s)
+            A[sel], b[sel], c[sel] = rows(layer.var_nn, s), rows(layer.var_nq, s), layer.var_qq[s]
         return Match(index, normal, center, A, b, c, best_r[index], best_var[index], best_layer[index])
