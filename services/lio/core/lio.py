@@ -211,9 +211,10 @@ class Lio:
         # voxels left behind are evicted once some lie 25 % beyond it (in batches, not every scan).
         radius = self.params.map_radius_m
         near = np.flatnonzero(np.max(np.abs(p_world - x.p), axis=1) <= radius)
-        new = near[self.map.accepts(rows(p_world, near))]
-        cov_w = world_covariance(rows(p_imu, new), rows(cov_lidar, new), x.R @ x.R_il, x.R, P[:6, :6])
-        self.map.insert(rows(p_world, new), cov_w)
+        # World covariances only for the points a voxel still takes: most land in full ones.
+        taken = near[self.map.accepts(rows(p_world, near))]
+        cov_w = world_covariance(rows(p_imu, taken), rows(cov_lidar, taken), x.R @ x.R_il, x.R, P[:6, :6])
+        self.map.insert(rows(p_world, taken), cov_w)
         if self.map.farthest(x.p) > 1.25 * radius:
             self.map.evict_far(x.p, radius)
 
