@@ -32,15 +32,20 @@ MS = 1_000_000
 def replay(live, latency_ns: int):  # type: ignore[no-untyped-def]
     demo = pick_and_place(live.arm)
     t0 = live.clock.now_ns() + 300 * MS
+    first_submitted_ns = None
     for publish_ns, chunk in policy_chunks(demo, t0):
         wait = (publish_ns - live.clock.now_ns()) / 1e9
         if wait > 0:
             time.sleep(wait)
         live.loop.submit(chunk)
+        first_submitted_ns = first_submitted_ns or live.clock.now_ns()
     time.sleep(0.3)
     stamps, q, _ = live.twin.truth()
-    # Score the demo after the first chunk has taken over, up to its end.
-    sel = (stamps >= t0 + 200 * MS) & (stamps <= t0 + demo.duration_ns)
+    # Score the demo 200 ms after the first chunk has taken over, up to its end. From when this thread
+    # handed it over, not when it meant to: a stalled test thread (seen: 40 ms on a loaded VM) only delays
+    # the hand-over from the home pose, which is not what is measured.
+    start_ns = max(t0, first_submitted_ns or t0) + 200 * MS
+    sel = (stamps >= start_ns) & (stamps <= t0 + demo.duration_ns)
     T_true = np.array([live.arm.fk(qi) for qi in q[sel]])
     T_demo, _ = demo.at(stamps[sel] - t0)
     pos_err = np.linalg.norm(T_true[:, :3, 3] - T_demo[:, :3, 3], axis=1)
