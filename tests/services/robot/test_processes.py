@@ -59,15 +59,21 @@ def test_twin_in_another_process_over_slcan(tmp_path, arm):
         from schemas import Header, RobotCommand
 
         target = spec.q_home + np.array([0.1, 0.05, -0.05, 0.1, -0.1, 0.2])
-        loop.submit(
-            RobotCommand(header=Header(stamp_ns=0), kind="joints", joint_pos=target, gripper_width_m=0.04)
-        )
+        move = RobotCommand(header=Header(stamp_ns=0), kind="joints", joint_pos=target, gripper_width_m=0.04)
+        loop.submit(move)
+        losses = controller.counts["arm_lost"]
         deadline = time.monotonic() + 10  # 0.4 s of motion at 0.5 rad/s; slack for a loaded machine
         while True:
             fb = driver.feedback()
             if np.max(np.abs(fb.q - target)) < 2e-3 and abs(fb.gripper_m - 0.04) < 1e-3:
                 break
             assert time.monotonic() < deadline, f"joints {fb.q - target}, gripper {fb.gripper_m}"
+            if controller.counts["arm_lost"] > losses and controller.mode == "holding":
+                # The twin's feedback paused past the 60 ms loss limit (a loaded VM stalls a process that
+                # long now and then): the controller dropped the move and holds where the arm is, as it
+                # must. Ask again; the loss detection itself is what the SIGSTOP below tests.
+                losses = controller.counts["arm_lost"]
+                loop.submit(move)
             time.sleep(0.01)
         # Freeze the twin process: the pty stays open, the arm goes silent.
         twin.send_signal(signal.SIGSTOP)
