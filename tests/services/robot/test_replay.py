@@ -42,8 +42,8 @@ def replay(live, latency_ns: int):  # type: ignore[no-untyped-def]
     time.sleep(0.3)
     stamps, q, _ = live.twin.truth()
     # Score the demo 200 ms after the first chunk has taken over, up to its end. From when this thread
-    # handed it over, not when it meant to: a stalled test thread (seen: 40 ms on a loaded VM) only delays
-    # the hand-over from the home pose, which is not what is measured.
+    # handed it over, not when it meant to: a stalled test thread (seen waking 65-106 ms late on a loaded
+    # VM) only delays the hand-over from the home pose, which is not what is measured.
     start_ns = max(t0, first_submitted_ns or t0) + 200 * MS
     sel = (stamps >= start_ns) & (stamps <= t0 + demo.duration_ns)
     T_true = np.array([live.arm.fk(qi) for qi in q[sel]])
