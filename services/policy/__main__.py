@@ -48,12 +48,12 @@ def image_transform(cfg: PolicyConfig, meta: dict, image_hw: tuple[int, int]):  
 
 def run(node: Node[PolicyConfig]) -> None:
     import torch
-    from scipy.spatial.transform import Rotation
 
     from services.policy.core.assemble import NotReadyError, ObservationAssembler, Tolerances
     from services.policy.core.runner import BadObservationError, PolicyRunner
     from services.policy.model.checkpoint import load_policy
     from umi3d.dataset.episode import to_rgb
+    from umi3d.geometry import so3
 
     cfg = node.config
     # OpenMP threads spinning against busy cores cost tens of ms per op: leave cores to the other services.
@@ -85,9 +85,7 @@ def run(node: Node[PolicyConfig]) -> None:
             h.reject("bad_image", str(e))
 
     def on_state(msg: RobotState) -> None:
-        T = np.eye(4)
-        T[:3, :3] = Rotation.from_quat(msg.tcp_orientation_xyzw).as_matrix()
-        T[:3, 3] = msg.tcp_position
+        T = so3.T_from_pose(msg.tcp_position, msg.tcp_orientation_xyzw)
         try:
             assembler.add_state(msg.header.stamp_ns, T, msg.gripper_width_m)
         except ValueError as e:

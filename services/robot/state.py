@@ -3,14 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from schemas import Header, RobotState
 from services.robot.core.controller import ArmFeedback, Controller
-
-
-def _quat(T: np.ndarray) -> tuple[float, float, float, float]:
-    return tuple(float(v) for v in Rotation.from_matrix(T[:3, :3]).as_quat())  # type: ignore[return-value]
+from umi3d.geometry import so3
 
 
 def robot_state(
@@ -32,13 +28,13 @@ def robot_state(
         joint_vel=np.asarray(dq, dtype="<f8"),
         joint_effort=np.asarray(tau, dtype="<f8"),
         tcp_position=tuple(float(v) for v in T[:3, 3]),  # type: ignore[arg-type]
-        tcp_orientation_xyzw=_quat(T),
+        tcp_orientation_xyzw=so3.quat_from_R(T[:3, :3]),
         gripper_width_m=float(width),
         mode=controller.mode,
         feedback_age_ms=float(age_ms),
         faults=list(controller.faults),
         joint_cmd=np.asarray(controller.q_cmd, dtype="<f8"),
         tcp_cmd_position=tuple(float(v) for v in T_cmd[:3, 3]),  # type: ignore[arg-type]
-        tcp_cmd_orientation_xyzw=_quat(T_cmd),
+        tcp_cmd_orientation_xyzw=so3.quat_from_R(T_cmd[:3, :3]),
         gripper_cmd_m=float(controller.gripper_cmd),
     )

@@ -7,7 +7,10 @@ matrix that maps points from frame b into frame a. Functions accept a single vec
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation, Slerp
 
 _EPS = 1e-9
@@ -85,14 +88,63 @@ def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
     return np.asarray(points) @ T[:3, :3].T + T[:3, 3]
 
 
-def T_from_pose(position: np.ndarray, quat_xyzw: np.ndarray) -> np.ndarray:
-    return make_T(Rotation.from_quat(quat_xyzw).as_matrix(), position)
+def T_from_pose(position: ArrayLike, quat_xyzw: ArrayLike) -> np.ndarray:
+    """Position(s) and quaternion(s) (x y z w) → 4×4 (or N×4×4)."""
+    q = np.asarray(quat_xyzw, dtype=float)
+    R = R_from_quat(q) if q.ndim == 1 else Rotation.from_quat(q).as_matrix()
+    return make_T(R, np.asarray(position, dtype=float))
 
 
 def pose_from_T(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """4×4 (or N×4×4) → (position, quaternion x y z w)."""
     T = np.asarray(T)
     return T[..., :3, 3].copy(), Rotation.from_matrix(T[..., :3, :3]).as_quat()
+
+
+def quat_from_R(R: np.ndarray) -> tuple[float, float, float, float]:
+    """One rotation matrix → quaternion (x, y, z, w), as scipy's `from_matrix(R).as_quat()` gives it.
+
+    For the per-sample paths (a 100–200 Hz state stream): scipy takes ~60 µs for a single matrix, this
+    a few. The largest of (trace, diagonal) picks the well-conditioned formula (Shepperd / Markley)."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(R, dtype=float).tolist()
+    trace = m00 + m11 + m22
+    m = ((m00, m01, m02), (m10, m11, m12), (m20, m21, m22))
+    best = max(range(4), key=(m00, m11, m22, trace).__getitem__)
+    q = [0.0, 0.0, 0.0, 0.0]
+    if best == 3:
+        q = [m21 - m12, m02 - m20, m10 - m01, 1.0 + trace]
+    else:
+        i, j, k = best, (best + 1) % 3, (best + 2) % 3
+        q[i] = 1.0 - trace + 2.0 * m[i][i]
+        q[j] = m[j][i] + m[i][j]
+        q[k] = m[k][i] + m[i][k]
+        q[3] = m[k][j] - m[j][k]
+    norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    return q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm
+
+
+def R_from_quat(quat_xyzw: ArrayLike) -> np.ndarray:
+    """One quaternion (x, y, z, w; any norm) → 3×3 rotation matrix (the single-sample `from_quat`)."""
+    x, y, z, w = (float(v) for v in np.asarray(quat_xyzw, dtype=float))
+    s = 2.0 / (x * x + y * y + z * z + w * w)
+    xx, yy, zz, xy, xz, yz, wx, wy, wz = (
+        s * x * x,
+        s * y * y,
+        s * z * z,
+        s * x * y,
+        s * x * z,
+        s * y * z,
+        s * w * x,
+        s * w * y,
+        s * w * z,
+    )
+    return np.array(
+        [
+            [1.0 - yy - zz, xy - wz, xz + wy],
+            [xy + wz, 1.0 - xx - zz, yz - wx],
+            [xz - wy, yz + wx, 1.0 - xx - yy],
+        ]
+    )
 
 
 def interpolate_poses(stamps_ns: np.ndarray, T: np.ndarray, query_ns: np.ndarray) -> np.ndarray:

@@ -110,7 +110,22 @@ class ArmDriver(abc.ABC):
             self.on_frame(msg, rx)
 
     def _send(self, can_id: int, data: bytes) -> None:
-        try:
-            self.bus.send(can.Message(arbitration_id=can_id, data=data, is_extended_id=False), timeout=0.01)
-        except (can.CanError, OSError):
-            self.send_errors += 1  # a full TX buffer or an unplugged adapter: the feedback age will tell
+        self._send_burst([(can_id, data)])
+
+    def _send_burst(self, frames: list[tuple[int, bytes]]) -> None:
+        """One tick's frames. A serial adapter (SlcanBus.send_burst) takes them in one write; any other
+        bus, one by one. A failure (a full TX buffer, an unplugged adapter) is counted: the feedback age
+        will tell."""
+        msgs = [can.Message(arbitration_id=i, data=data, is_extended_id=False) for i, data in frames]
+        send_burst = getattr(self.bus, "send_burst", None)
+        if send_burst is not None:
+            try:
+                send_burst(msgs)
+            except (can.CanError, OSError):
+                self.send_errors += 1
+            return
+        for msg in msgs:
+            try:
+                self.bus.send(msg, timeout=0.01)
+            except (can.CanError, OSError):
+                self.send_errors += 1

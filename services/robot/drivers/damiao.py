@@ -92,5 +92,4 @@ class DamiaoArmDriver(ArmDriver):
 
     def _send_all(self, cmds: list[df.MitCommand]) -> None:
         self._last = cmds
-        for motor, cmd in zip(self.arm.motors, cmds):
-            self._send(*df.mit_command(motor, cmd))
+        self._send_burst([df.mit_command(motor, cmd) for motor, cmd in zip(self.arm.motors, cmds)])

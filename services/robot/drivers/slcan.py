@@ -47,12 +47,11 @@ class SlcanBus(can.BusABC):
         super().__init__(channel=channel, **kwargs)  # type: ignore[arg-type]
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
-        if msg.is_extended_id:
-            head = f"{'R' if msg.is_remote_frame else 'T'}{msg.arbitration_id:08X}{msg.dlc}"
-        else:
-            head = f"{'r' if msg.is_remote_frame else 't'}{msg.arbitration_id:03X}{msg.dlc}"
-        data = "" if msg.is_remote_frame else bytes(msg.data).hex().upper()
-        self._write((head + data + "\r").encode())
+        self._write(_line(msg))
+
+    def send_burst(self, msgs: list[can.Message]) -> None:
+        """Several frames in one write: one system call, and the adapter wakes once for all of them."""
+        self._write(b"".join(_line(m) for m in msgs))
 
     def _write(self, line: bytes) -> None:
         try:
@@ -125,6 +124,15 @@ class _UnixPort:
 
     def close(self) -> None:
         self._sock.close()
+
+
+def _line(msg: can.Message) -> bytes:
+    if msg.is_extended_id:
+        head = f"{'R' if msg.is_remote_frame else 'T'}{msg.arbitration_id:08X}{msg.dlc}"
+    else:
+        head = f"{'r' if msg.is_remote_frame else 't'}{msg.arbitration_id:03X}{msg.dlc}"
+    data = "" if msg.is_remote_frame else bytes(msg.data).hex().upper()
+    return (head + data + "\r").encode()
 
 
 def _frame(line: bytes, stamp: float) -> can.Message:

@@ -9,12 +9,12 @@ The robot service then runs with `--can.interface slcan --can.channel RUN_DIR/ro
 placement (`umi3d.sim.deploy`) the arm starts at the placement's start joints and gripper width, else at
 home, gripper closed.
 
-With `--truth-connect ENDPOINT` it publishes what the arm really did, one sample per feedback period
-(200 Hz), stamped on the rig clock of the run (`RUN_DIR/rig_clock.json`, written by the STM32 twin; the
-twin waits for it):
+With `--truth-connect ENDPOINT` it publishes what the arm really did, every other feedback period
+(100 Hz; TRUTH_EVERY), stamped on the rig clock of the run (`RUN_DIR/rig_clock.json`, written by the
+STM32 twin; the twin waits for it):
 
     umi3d/<rig>/robot_twin/truth       RobotState: true joints, T_base_tcp, gripper width
-    umi3d/<rig>/robot_twin/tcp_truth   Pose: T_base_tcp (robot_base -> tcp), for viewers
+    umi3d/<rig>/robot_twin/tcp_truth   Pose: T_base_tcp (robot_base -> tcp), for viewers (50 Hz)
 
 The simulated wrist camera renders from the first (`services.camera.backends.world`).
 """
@@ -28,10 +28,13 @@ import signal
 import threading
 from pathlib import Path
 
-import can
-
 log = logging.getLogger("services.robot.twin")
 NODE = "robot_twin"  # the node name its truth streams are published under
+# Of the twin's 200 Hz truth rows, every 2nd is published (100 Hz: the camera and the referee interpolate
+# between samples; smooth arm motion moves well under a millimetre from a straight line in 10 ms) and every
+# 4th as a Pose for viewers (50 Hz). Every message wakes each subscriber's process: on a two-core host the
+# 200 Hz streams kept the wrist camera's renderer from keeping up (frames at 10 Hz, the policy starved).
+TRUTH_EVERY, POSE_EVERY = 2, 4
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -52,14 +55,13 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname).1s %(name)s: %(message)s")
 
-    from services.robot.twin.slcan import PtyLink, SlcanAdapter, SocketLink
+    from services.robot.twin.slcan import PtyLink, SlcanDevice, SocketLink
 
-    # The link first: the robot service opens it as soon as it starts, and the placement takes a moment.
-    channel = f"robot_twin_{args.arm}"
-    twin_bus = can.Bus(interface="virtual", channel=channel)  # frames sent meanwhile wait in its queue
+    # The link first: the robot service opens it as soon as it starts, and the placement takes a moment
+    # (what the host sends meanwhile waits in the link, as in a USB adapter's buffer).
     link = SocketLink(args.socket) if args.socket else PtyLink(args.link or args.run_dir / "robot-can")
-    adapter = SlcanAdapter(can.Bus(interface="virtual", channel=channel), link).start()
-    print(f"ready {adapter.path}", flush=True)
+    twin_bus = SlcanDevice(link)
+    print(f"ready {twin_bus.path}", flush=True)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -78,8 +80,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             stop.wait()
     finally:
-        adapter.stop()
-        twin.stop()
+        twin.stop()  # and its bus: the link closes
         if publish is not None:
             publish.close()
     return 0
@@ -112,16 +113,22 @@ class TruthPublisher:
         self.bus = Bus(BusConfig(connect=[args.truth_connect]))
         self.state_pub = self.bus.publisher(keys.stream(args.rig, NODE, "truth"), RobotState, drop=False)
         self.pose_pub = self.bus.publisher(keys.stream(args.rig, NODE, "tcp_truth"), Pose, drop=False)
-        twin.on_truth = lambda *row: self.rows.put(row)
+        twin.on_truth = self._on_truth
+        self._row = 0
+
+    def _on_truth(self, *row) -> None:  # type: ignore[no-untyped-def]
+        """From the twin's thread: only the rows to publish wake this one."""
+        self._row += 1
+        if self._row % TRUTH_EVERY == 0:
+            self.rows.put((self._row, *row))
 
     def run(self) -> None:
         from umi3d.sim.clock import RigClockModel
 
         model = None
-        seq = 0
         while not self.stop.is_set():
             try:
-                host_ns, q, width = self.rows.get(timeout=0.1)
+                row, host_ns, q, width = self.rows.get(timeout=0.1)
             except queue.Empty:
                 continue
             if model is None:
@@ -130,25 +137,27 @@ class TruthPublisher:
                 except (FileNotFoundError, ValueError):
                     continue  # the STM32 twin has not written the run's clock yet: nothing to stamp with
                 log.info("truth stamped on the rig clock of %s", self.run_dir)
-            seq += 1
-            self._publish(model.rig_from_host(host_ns), seq, q, width)
+            stamp_ns = model.rig_from_host(host_ns)
+            self._publish(stamp_ns, row // TRUTH_EVERY, q, width, with_pose=row % POSE_EVERY == 0)
 
-    def _publish(self, stamp_ns: int, seq: int, q, width: float) -> None:  # type: ignore[no-untyped-def]
+    def _publish(self, stamp_ns: int, seq: int, q, width: float, with_pose: bool) -> None:  # type: ignore[no-untyped-def]
         import numpy as np
-        from scipy.spatial.transform import Rotation
 
         from schemas import Header, Pose, RobotState
+        from umi3d.geometry import so3
 
         T = self.twin.arm.fk(q)
         position = tuple(float(v) for v in T[:3, 3])
-        quat = tuple(float(v) for v in Rotation.from_matrix(T[:3, :3]).as_quat())
+        quat = so3.quat_from_R(T[:3, :3])
         header = Header(stamp_ns=stamp_ns, seq=seq, frame_id="robot_base", source=NODE)
         zeros = np.zeros(len(q))
         self.state_pub.put(
             RobotState(header=header, joint_pos=np.asarray(q, "<f8"), joint_vel=zeros, joint_effort=zeros,
                        tcp_position=position, tcp_orientation_xyzw=quat, gripper_width_m=width)
         )  # fmt: skip
-        self.pose_pub.put(Pose(header=header, child_frame_id="tcp", position=position, orientation_xyzw=quat))
+        if with_pose:
+            pose = Pose(header=header, child_frame_id="tcp", position=position, orientation_xyzw=quat)
+            self.pose_pub.put(pose)
 
     def close(self) -> None:
         self.bus.close()

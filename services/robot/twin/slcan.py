@@ -1,10 +1,17 @@
-"""A USB-CAN adapter speaking SLCAN (Lawicel ASCII), bridged to a python-can bus.
+"""A USB-CAN adapter speaking SLCAN (Lawicel ASCII), as the twin arm's own python-can bus.
 
 This machine has no SocketCAN (dataflow.md §5.2), so a twin in another process is reached the way a
 CANable or an ARX `slcand` adapter is: the host opens `interface="slcan"` on the adapter's port.
 Commands: `O`/`L` open, `C` close, `S0`–`S8` bitrate, `t`/`T` send a standard/extended frame (answered
-`z\\r`/`Z\\r`), anything else acked with `\\r`. Received frames go out as `tIIILDD…\\r` while the channel
-is open.
+`z\\r`/`Z\\r`), anything else acked with `\\r`. Frames the arm sends go out as `tIIILDD…\\r` while the
+channel is open.
+
+`SlcanDevice` is the adapter and the arm's bus in one: the twin's thread receives the host's frames from
+it and sends its replies into it, and nothing else runs in between. The answers to a burst of commands
+(the acks and the motors' replies) go out in one write once the burst is handled, as a USB adapter packs
+them into one transfer: the host's reader wakes once a control tick, not once a frame. (A bridge with its
+own reader and writer threads around python-can's virtual bus cost three thread hand-offs a frame, 1 400
+frames a second each way: on two cores those wake-ups slowed the wrist camera's renderer to 10 Hz.)
 
 Two links carry the bytes. `PtyLink`, a pseudo-terminal, is what a USB adapter looks like (the host
 opens its slave end). `SocketLink`, a Unix stream socket (the host opens `unix:PATH`), is for busy
@@ -15,10 +22,10 @@ delivers in the writer's own time.
 
 from __future__ import annotations
 
+import collections
 import os
 import select
 import socket
-import threading
 import tty
 from pathlib import Path
 
@@ -87,17 +94,18 @@ class SocketLink:
         self._socket_path.unlink(missing_ok=True)
 
 
-class SlcanAdapter:
-    def __init__(self, bus: can.BusABC, link: PtyLink | SocketLink) -> None:
-        self.bus, self.link = bus, link
+class SlcanDevice(can.BusABC):
+    """The adapter's end of the link as a python-can bus (one thread: the twin's)."""
+
+    def __init__(self, link: PtyLink | SocketLink) -> None:
+        self.link = link
         self.is_open = False
         self.frames_in = self.frames_out = 0
-        self._write_lock = threading.Lock()
-        self._stop = threading.Event()
-        self._threads = [
-            threading.Thread(target=self._from_host, daemon=True, name="slcan-rx"),
-            threading.Thread(target=self._to_host, daemon=True, name="slcan-tx"),
-        ]
+        self._buffer = b""
+        self._received: collections.deque[can.Message] = collections.deque()
+        self._answers: list[bytes] = []  # written when the burst they answer is handled
+        self.channel_info = f"slcan device {link.path}"
+        super().__init__(channel=link.path)
 
     @property
     def port(self) -> str:
@@ -109,59 +117,44 @@ class SlcanAdapter:
         """What to tell a user: the pty's symlink if there is one, else the port."""
         return self.link.path
 
-    def start(self) -> SlcanAdapter:
-        for t in self._threads:
-            t.start()
-        return self
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        if self.is_open and not msg.is_error_frame:
+            self.frames_out += 1
+            self._answers.append(_line(msg).encode())
 
-    def stop(self) -> None:
-        self._stop.set()
-        for t in self._threads:
-            t.join(timeout=1)
-        self.bus.shutdown()
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        if not self._received:
+            self._flush()  # the burst is handled: its answers go out together
+            self._read(timeout)
+        return (self._received.popleft() if self._received else None), False
+
+    def shutdown(self) -> None:
+        self._flush()
+        super().shutdown()
         self.link.close()
 
-    def _write(self, data: bytes) -> None:
-        # A pty takes what fits in its buffer: loop, or a frame goes out cut in half.
-        with self._write_lock:
-            view = memoryview(data)
-            while view:
-                fd = self.link.fd
-                if fd is None:  # no host connected: the frame goes nowhere, as on an unplugged adapter
-                    return
-                try:
-                    view = view[os.write(fd, view) :]
-                except BlockingIOError:
-                    select.select([], [fd], [], 0.05)
-                except OSError:
-                    return
-
-    def _from_host(self) -> None:
-        buf = b""
-        while not self._stop.is_set():
-            fd = self.link.wait_for_host(0.05)
-            if fd is None:
-                buf = b""
-                continue
-            if not select.select([fd], [], [], 0.05)[0]:
-                continue
-            try:
-                chunk = os.read(fd, 4096)
-            except OSError:
-                chunk = b""
-            if not chunk:
-                self.is_open = False
-                if self.link.host_gone():
-                    return
-                continue
-            buf += chunk
-            while b"\r" in buf:
-                line, buf = buf.split(b"\r", 1)
-                self._command(line.decode("ascii", "replace"))
-
-    def _command(self, line: str) -> None:
-        if not line:
+    def _read(self, timeout: float | None) -> None:
+        fd = self.link.wait_for_host(0.05 if timeout is None else timeout)
+        if fd is None or not select.select([fd], [], [], timeout)[0]:
             return
+        try:
+            chunk = os.read(fd, 4096)
+        except OSError:
+            chunk = b""
+        if not chunk:
+            self.is_open, self._buffer = False, b""
+            if self.link.host_gone():
+                raise can.CanOperationError("slcan device: the pseudo-terminal is gone")
+            return
+        *lines, self._buffer = (self._buffer + chunk).split(b"\r")
+        for line in lines:
+            if line:
+                self._answers.append(self._command(line.decode("ascii", "replace")))
+        if not self._received:
+            self._flush()  # commands without frames (open, bitrate) are answered at once
+
+    def _command(self, line: str) -> bytes:
+        """Act on one command line; its answer."""
         kind = line[0]
         if kind in "OL":
             self.is_open = True
@@ -173,25 +166,33 @@ class SlcanAdapter:
                 can_id, dlc = int(line[1 : 1 + n], 16), int(line[1 + n])
                 data = bytes.fromhex(line[2 + n : 2 + n + 2 * dlc])
             except ValueError:
-                self._write(b"\a")
-                return
+                return b"\a"
             self.frames_in += 1
-            self.bus.send(can.Message(arbitration_id=can_id, data=data, is_extended_id=kind == "T"))
-            self._write(b"z\r" if kind == "t" else b"Z\r")
-            return
-        self._write(b"\r")
+            self._received.append(can.Message(arbitration_id=can_id, data=data, is_extended_id=kind == "T"))
+            return b"z\r" if kind == "t" else b"Z\r"
+        return b"\r"
 
-    def _to_host(self) -> None:
-        while not self._stop.is_set():
-            try:
-                msg = self.bus.recv(timeout=0.05)
-            except can.CanError:
+    def _flush(self) -> None:
+        if self._answers:
+            data, self._answers = b"".join(self._answers), []
+            self._write(data)
+
+    def _write(self, data: bytes) -> None:
+        # A pty takes what fits in its buffer: loop, or a frame goes out cut in half.
+        view = memoryview(data)
+        while view:
+            fd = self.link.fd
+            if fd is None:  # no host connected: the bytes go nowhere, as on an unplugged adapter
                 return
-            if msg is None or not self.is_open or msg.is_error_frame:
-                continue
-            if msg.is_extended_id:
-                line = f"T{msg.arbitration_id:08X}{msg.dlc}{bytes(msg.data).hex().upper()}\r"
-            else:
-                line = f"t{msg.arbitration_id:03X}{msg.dlc}{bytes(msg.data).hex().upper()}\r"
-            self.frames_out += 1
-            self._write(line.encode())
+            try:
+                view = view[os.write(fd, view) :]
+            except BlockingIOError:
+                select.select([], [fd], [], 0.05)
+            except OSError:
+                return
+
+
+def _line(msg: can.Message) -> str:
+    if msg.is_extended_id:
+        return f"T{msg.arbitration_id:08X}{msg.dlc}{bytes(msg.data).hex().upper()}\r"
+    return f"t{msg.arbitration_id:03X}{msg.dlc}{bytes(msg.data).hex().upper()}\r"

@@ -3,19 +3,16 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from schemas import RobotState
+from umi3d.geometry import so3
 from umi3d.runtime import keys
 from umi3d.runtime.bus import Bus, BusConfig
 from umi3d.sim.deploy.track import ArmTrack
 
 
 def T_of(state: RobotState) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3] = Rotation.from_quat(state.tcp_orientation_xyzw).as_matrix()
-    T[:3, 3] = state.tcp_position
-    return T
+    return so3.T_from_pose(state.tcp_position, state.tcp_orientation_xyzw)
 
 
 class ArmFeed:

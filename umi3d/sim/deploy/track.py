@@ -1,6 +1,6 @@
 """The twin arm's true motion as it arrives: T_base_tcp and gripper width on the rig clock.
 
-The arm twin publishes one sample per feedback period (200 Hz). A track holds them in time order and
+The arm twin publishes every other feedback period (100 Hz). A track holds the samples in time order and
 answers the pose at any covered instant by SE(3) interpolation between the two samples around it (linear
 translation, SLERP rotation), the width linearly. It grows while it is read: the camera's world waits
 until the track covers an exposure (`wait_covers`) before it renders that exposure.
