@@ -24,6 +24,8 @@ class ArmDriver(abc.ABC):
         self.send_errors = 0
         self.bad_frames = 0
         self.bus_error: str | None = None  # why the reader stopped (adapter unplugged, pty closed)
+        # python-can has no batch send: a serial adapter's bus (SlcanBus) offers one.
+        self._send_many = getattr(bus, "send_burst", None)
         self._stop = threading.Event()
         self._reader = threading.Thread(target=self._read, name=f"{arm.name}-can-rx", daemon=True)
 
@@ -117,10 +119,9 @@ class ArmDriver(abc.ABC):
         bus, one by one. A failure (a full TX buffer, an unplugged adapter) is counted: the feedback age
         will tell."""
         msgs = [can.Message(arbitration_id=i, data=data, is_extended_id=False) for i, data in frames]
-        send_burst = getattr(self.bus, "send_burst", None)
-        if send_burst is not None:
+        if self._send_many is not None:
             try:
-                send_burst(msgs)
+                self._send_many(msgs)
             except (can.CanError, OSError):
                 self.send_errors += 1
             return

@@ -47,11 +47,11 @@ class SlcanBus(can.BusABC):
         super().__init__(channel=channel, **kwargs)  # type: ignore[arg-type]
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
-        self._write(_line(msg))
+        self._write(frame_line(msg))
 
     def send_burst(self, msgs: list[can.Message]) -> None:
         """Several frames in one write: one system call, and the adapter wakes once for all of them."""
-        self._write(b"".join(_line(m) for m in msgs))
+        self._write(b"".join(frame_line(m) for m in msgs))
 
     def _write(self, line: bytes) -> None:
         try:
@@ -126,7 +126,8 @@ class _UnixPort:
         self._sock.close()
 
 
-def _line(msg: can.Message) -> bytes:
+def frame_line(msg: can.Message) -> bytes:
+    """One frame as the SLCAN line that carries it (either way: host to adapter, adapter to host)."""
     if msg.is_extended_id:
         head = f"{'R' if msg.is_remote_frame else 'T'}{msg.arbitration_id:08X}{msg.dlc}"
     else:

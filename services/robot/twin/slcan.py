@@ -31,6 +31,8 @@ from pathlib import Path
 
 import can
 
+from services.robot.drivers.slcan import frame_line
+
 
 class PtyLink:
     """The master end of a pseudo-terminal; the host opens the slave end, `port` (or the symlink)."""
@@ -120,7 +122,7 @@ class SlcanDevice(can.BusABC):
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         if self.is_open and not msg.is_error_frame:
             self.frames_out += 1
-            self._answers.append(_line(msg).encode())
+            self._answers.append(frame_line(msg))
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         if not self._received:
@@ -190,9 +192,3 @@ class SlcanDevice(can.BusABC):
                 select.select([], [fd], [], 0.05)
             except OSError:
                 return
-
-
-def _line(msg: can.Message) -> str:
-    if msg.is_extended_id:
-        return f"T{msg.arbitration_id:08X}{msg.dlc}{bytes(msg.data).hex().upper()}\r"
-    return f"t{msg.arbitration_id:03X}{msg.dlc}{bytes(msg.data).hex().upper()}\r"

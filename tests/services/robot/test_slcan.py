@@ -11,8 +11,8 @@ import time
 import can
 import pytest
 
-from services.robot.drivers.slcan import SlcanBus
-from services.robot.twin.slcan import PtyLink, SlcanDevice, SocketLink, _line
+from services.robot.drivers.slcan import SlcanBus, frame_line
+from services.robot.twin.slcan import PtyLink, SlcanDevice, SocketLink
 
 FRAMES = [
     can.Message(arbitration_id=0x001, data=bytes.fromhex("7FFF800012345678"), is_extended_id=False),
@@ -78,8 +78,8 @@ def test_a_burst_of_commands_is_answered_in_one_write(link):
     assert select.select([port.fileno()], [], [], 2)[0]
     time.sleep(0.05)
     late = port.read(65536)
-    acks = early + late[: len(late) - sum(len(_line(m)) for m in FRAMES)]
-    assert late.endswith(b"".join(_line(m).encode() for m in FRAMES)), late  # the replies, in one write
+    acks = early + late[: len(late) - sum(len(frame_line(m)) for m in FRAMES)]
+    assert late.endswith(b"".join(frame_line(m) for m in FRAMES)), late  # the replies, in one write
     # (the bare `\r`s answer the host's opening `C`, `S8`, `O`)
     assert sorted(a for a in acks.split(b"\r") if a) == [b"Z", b"z", b"z"], (early, late)
 
