@@ -22,6 +22,9 @@ class TwinSettings(BaseModel):
     arm_node: str = Field("robot_twin", description="pose arm: the node name the arm twin's truth comes on")
     arm_wait_s: float = Field(1.0, gt=0, le=30, description="pose arm: longest wait for the arm's pose")
     render_scale: float = Field(0.25, gt=0, le=1, description="world renders at this fraction of the size")
+    render_workers: int = Field(
+        1, ge=1, le=8, description="world: renderer processes, rendering frames side by side"
+    )
     blur_samples: int = Field(
         1, ge=1, le=16, description="world: instants averaged over the exposure (1: its middle, no blur)"
     )

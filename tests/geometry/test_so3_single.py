@@ -39,3 +39,17 @@ def test_T_from_pose_single_and_stacked_agree():
     singles = np.stack([so3.T_from_pose(p[i], r.as_quat()[i]) for i in range(5)])
     np.testing.assert_allclose(singles, stacked, atol=1e-14)
     np.testing.assert_allclose(stacked[:, :3, :3], r.as_matrix(), atol=1e-14)
+
+
+def test_interpolate_pose_is_the_batch_slerp_at_one_time():
+    """From tiny steps (where SLERP's sines vanish) to near half turns, including a pair whose
+    quaternions point apart (the shorter way must be taken)."""
+    rng = np.random.default_rng(10)
+    for i in range(600):
+        R_a = Rotation.random(random_state=i).as_matrix()
+        step = rng.normal(size=3) * [1e-10, 1e-6, 1e-3, 0.3, 1.0, 3.0][i % 6]
+        T_a = so3.make_T(R_a, rng.normal(size=3))
+        T_b = so3.make_T(R_a @ so3.exp(step), rng.normal(size=3))
+        f_ns = int(rng.integers(0, 1001))
+        batch = so3.interpolate_poses(np.array([0, 1000]), np.stack([T_a, T_b]), np.array([f_ns]))[0]
+        np.testing.assert_allclose(so3.interpolate_pose(T_a, T_b, f_ns / 1000), batch, atol=1e-13)

@@ -18,7 +18,11 @@ nodes:
     inputs: {trigger: sync/trigger, clock: sync/clock}
     # On the arm: every frame waits for the arm's truth to cover its exposure, then renders (at 1/8 size:
     # the policy sees 64x64), so a frame arrives one render after its exposure: up to 48 ms for the lock.
-    sim: {backend: twin, max_frame_latency_ms: 48, twin: {source: world, pose: arm, render_scale: 0.125}}
+    # Two renderers side by side: on a loaded two-core host one render can take longer than a trigger period.
+    sim:
+      backend: twin
+      max_frame_latency_ms: 48
+      twin: {source: world, pose: arm, render_scale: 0.125, render_workers: 2}
     real: {backend: genicam}
     compose: {volumes: ["/dev/bus/usb:/dev/bus/usb"], device_cgroup_rules: ["c 189:* rmw"]}
   policy:

@@ -46,7 +46,7 @@ def _make_twin(cfg: CameraConfig) -> CameraBackend:
         if t.pose == "arm":
             arm = ArmPoseSource(tuple(cfg.bus.connect), cfg.rig, t.arm_node, t.arm_wait_s)
         source = WorldSource(cfg.sim.scenario, cfg.sim.seed, model.rig_t0_ns, cfg.width, cfg.height,
-                             t.render_scale, t.blur_samples, arm)  # fmt: skip
+                             t.render_scale, t.blur_samples, arm, t.render_workers)  # fmt: skip
     else:
         source = PatternSource(cfg.width, cfg.height, cfg.sim.seed)  # type: ignore[assignment]
     return TwinCamera(

@@ -10,7 +10,8 @@ Every frame shows its own exposure: the image source renders exactly that window
 advance, so a render may start before the trigger fires and finish by the frame's delivery time). A
 source slower than the trigger rate makes a camera slower than its trigger, and such a camera skips the
 triggers that come while it is busy: after taking a trigger it takes the next one only a typical render
-time later (or 1/max_fps, if that is longer), like a real camera at its maximum frame rate. A skipped
+time later (divided by the source's `workers`, the renders it runs at once; or 1/max_fps, if that is
+longer), like a real camera at its maximum frame rate. A skipped
 ("busy") trigger gets no frame and does not advance the counter, so the service reports it as a trigger
 without a frame and pairs the later frames by the device clock. A render that runs slow on a loaded
 host delivers its frame late (counted in `late`) rather than skipping a trigger it had taken.
@@ -32,6 +33,7 @@ import queue
 import threading
 import time
 from collections import deque
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
@@ -70,7 +72,7 @@ class _Exposure:
     start_ns: int
     end_ns: int
     due_host_ns: int
-    pixels: np.ndarray | None = None
+    pixels: Future[np.ndarray | None] | None = None  # rendering, or rendered
 
 
 class TwinCamera:
@@ -101,6 +103,9 @@ class TwinCamera:
         # earlier than that before the frame is due), so this holds a few entries at most.
         self._decided: queue.Queue[_Exposure] = queue.Queue()
         self._render_ns: deque[int] = deque(maxlen=RENDER_HISTORY)
+        self.workers = int(getattr(source, "workers", 1))
+        self._renders = ThreadPoolExecutor(self.workers, thread_name_prefix="camera-twin-render")
+        self._free_workers = threading.Semaphore(self.workers)
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
         self.overflows = self.busy = self.late = 0
@@ -109,7 +114,7 @@ class TwinCamera:
         m = self.model
         k0 = m.first_trigger_at_or_after(max(m.rig_from_host(time.time_ns()), m.boot_ns) + 1_000_000)
         self._timed_render(k0, *self.truth(k0))  # warm-up: how long a frame takes to render
-        for target, name in ((self._schedule, "camera-twin-render"), (self._deliver, "camera-twin")):
+        for target, name in ((self._schedule, "camera-twin-schedule"), (self._deliver, "camera-twin")):
             thread = threading.Thread(target=target, name=name, daemon=True)
             thread.start()
             self._threads.append(thread)
@@ -128,6 +133,7 @@ class TwinCamera:
         for thread in self._threads:
             thread.join(timeout=5)
         self._threads = []
+        self._renders.shutdown(wait=False, cancel_futures=True)
 
     def truth(self, trigger_index: int) -> tuple[int, int]:
         """True exposure [start, end] (rig ns) for trigger k."""
@@ -149,10 +155,11 @@ class TwinCamera:
             due = self.model.host_from_rig(end) + self.readout_ns
             status = "missed" if n in self.miss_triggers else "lost" if n in self.lose_frames else "ok"
             lead = self._lead_ns(first=not delivering)
-            # Busy: the camera takes a trigger only when it has finished the last frame, which takes as
-            # long as a typical render (or 1/max_fps). A render that happens to run slow on a loaded host
-            # makes a late frame, not a skipped trigger.
-            interval = max(self.min_interval_ns, round(BUSY_FACTOR * self._typical_render_ns()))
+            # Busy: the camera takes a trigger only when it can finish its frame, which takes as long as
+            # a typical render, `workers` renders side by side (or 1/max_fps). A render that happens to
+            # run slow on a loaded host makes a late frame, not a skipped trigger.
+            typical_interval = BUSY_FACTOR * self._typical_render_ns() / self.workers
+            interval = max(self.min_interval_ns, round(typical_interval))
             if status == "ok" and last_taken is not None and self.model.trigger_ns(k) - last_taken < interval:
                 status = "busy"
             if status in ("ok", "lost"):
@@ -163,9 +170,11 @@ class TwinCamera:
                 delivering = True
                 if self._stop.wait(max(0.0, (due - lead - time.time_ns()) / 1e9)):
                     return
-                pixels = self._timed_render(k, start, end)
-                if pixels is None:
-                    return  # the source was closed
+                while not self._free_workers.acquire(timeout=0.1):  # all renderers busy: wait for one
+                    if self._stop.is_set():
+                        return
+                pixels = self._renders.submit(self._timed_render, k, start, end)
+                pixels.add_done_callback(lambda _: self._free_workers.release())
             self._decided.put(_Exposure(k, counter, status, start, end, due, pixels))
 
     def _deliver(self) -> None:
@@ -180,6 +189,10 @@ class TwinCamera:
                     continue
                 if self._stop.wait(max(0.0, (e.due_host_ns - time.time_ns()) / 1e9)):
                     return
+                # A render slower than its lead makes the frame late (counted below).
+                pixels = None if e.pixels is None else e.pixels.result()
+                if e.pixels is not None and pixels is None:
+                    return  # the source was closed
                 if truth is not None:
                     line = {
                         "trigger_index": e.trigger_index,
@@ -191,12 +204,12 @@ class TwinCamera:
                     truth.write(json.dumps(line) + "\n")
                     truth.flush()
                 self.busy += e.status == "busy"
-                if e.pixels is None:
+                if pixels is None:
                     continue
                 now = time.time_ns()
                 self.late += now - e.due_host_ns > LATE_NS
                 device_ns = DEVICE_EPOCH_NS + round((e.start_ns - m.rig_t0_ns) * (1 + DEVICE_DRIFT))
-                frame = Frame(e.pixels, self.pixel_format, e.frame_counter, device_ns, now, self.exposure_ns)
+                frame = Frame(pixels, self.pixel_format, e.frame_counter, device_ns, now, self.exposure_ns)
                 try:
                     self._frames.put_nowait(frame)
                 except queue.Full:
@@ -215,7 +228,8 @@ class TwinCamera:
         return pixels
 
     def _typical_render_ns(self) -> float:
-        return float(np.median(self._render_ns)) if self._render_ns else 0.0
+        renders = tuple(self._render_ns)  # appended to by the render threads
+        return float(np.median(renders)) if renders else 0.0
 
     def _lead_ns(self, first: bool) -> int:
         typical = self._typical_render_ns()

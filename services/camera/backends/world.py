@@ -15,16 +15,20 @@ Where the camera is comes from one of two places:
   render time after the exposure ends, which the service sees as camera latency. If the arm's truth
   stops (its twin is gone), a frame waits `wait_s` and then shows the arm where it was last seen.
 
-`last_render_ns` is the time the child spent rendering the last frame, waiting excluded: the camera's
-busy time.
+`workers` children render side by side, each frame in whichever is free: a renderer that needs longer
+than a trigger period on a loaded host then still serves every trigger if another core has room.
+`last_render_ns` is the time a child spent rendering the last frame this thread asked for, waiting
+excluded: the camera's busy time for that frame.
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import queue
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
 
@@ -52,60 +56,91 @@ class ArmPoseSource:
 
 
 class WorldSource:
-    """`render(...)` blocks until the child has rendered that exposure; None once closed."""
+    """`render(...)` blocks until a child has rendered that exposure; None once closed. Thread-safe: up to
+    `workers` renders run at once."""
 
     def __init__(self, scenario: str, seed: int, rig_t0_ns: int, width: int, height: int, scale: float = 0.25,
-                 blur_samples: int = 1, arm: ArmPoseSource | None = None) -> None:  # fmt: skip
-        import multiprocessing as mp
-
-        self._conn, child_end = mp.get_context("spawn").Pipe()
+                 blur_samples: int = 1, arm: ArmPoseSource | None = None,
+                 workers: int = 1) -> None:  # fmt: skip
+        if workers < 1:
+            raise ValueError(f"workers must be at least 1, not {workers}")
+        self.workers = workers
         self._closed = False
-        self._busy = threading.Lock()  # held while a request is out: close() waits for it to end
-        self.last_render_ns: int | None = None
-        args = (child_end, scenario, seed, rig_t0_ns, width, height, scale, blur_samples, arm, os.getpid())
-        self._child = spawn(_serve, args, "camera-twin-world")
-        child_end.close()
-        if self._receive(_START_TIMEOUT_S) != "ready":
-            raise RuntimeError(f"the camera twin's world renderer did not start: {self._why()}")
+        self._local = threading.local()
+        args = (scenario, seed, rig_t0_ns, width, height, scale, blur_samples, arm, os.getpid())
+        self._children = [_Renderer(args, f"camera-twin-world-{i}") for i in range(workers)]
+        self._idle: queue.Queue[_Renderer] = queue.Queue()
+        for child in self._children:  # all start at once; each builds its world in its own process
+            if child.receive(_START_TIMEOUT_S, lambda: self._closed) != "ready":
+                self.close()
+                raise RuntimeError(f"the camera twin's world renderer did not start: {child.why()}")
+            self._idle.put(child)
+
+    @property
+    def last_render_ns(self) -> int | None:
+        return getattr(self._local, "render_ns", None)
 
     def render(self, trigger_index: int, start_ns: int, exposure_ns: int, encoding: str) -> np.ndarray | None:
-        with self._busy:
-            if self._closed:
-                return None
-            self._conn.send((start_ns, exposure_ns, encoding))
-            answer = self._receive(None)
-            if answer is None:
-                return None
-            pixels, self.last_render_ns = answer
-            return pixels
+        child = self._idle.get()
+        try:
+            answer = child.ask((start_ns, exposure_ns, encoding), lambda: self._closed)
+        finally:
+            self._idle.put(child)
+        if answer is None:
+            return None
+        pixels, self._local.render_ns = answer
+        return pixels
 
     def close(self) -> None:
         self._closed = True
-        if self._child.is_alive():
-            self._child.terminate()  # it holds nothing worth flushing
-        self._child.join(5)
-        with self._busy:  # a render in flight returns None within one poll
-            self._conn.close()
+        for child in self._children:
+            child.close()
 
-    def _receive(self, timeout_s: float | None):  # type: ignore[no-untyped-def]
+
+class _Renderer:
+    """One render child and the pipe to it; one request at a time."""
+
+    def __init__(self, args: tuple, name: str) -> None:
+        import multiprocessing as mp
+
+        self.conn, child_end = mp.get_context("spawn").Pipe()
+        self.busy = threading.Lock()  # held while a request is out: close() waits for it to end
+        self.process = spawn(_serve, (child_end, *args), name)
+        child_end.close()
+
+    def ask(self, request: tuple, closed: Callable[[], bool]):  # type: ignore[no-untyped-def]
+        with self.busy:
+            if closed():
+                return None
+            self.conn.send(request)
+            return self.receive(None, closed)
+
+    def close(self) -> None:
+        if self.process.is_alive():
+            self.process.terminate()  # it holds nothing worth flushing
+        self.process.join(5)
+        with self.busy:  # a render in flight returns None within one poll
+            self.conn.close()
+
+    def receive(self, timeout_s: float | None, closed: Callable[[], bool]):  # type: ignore[no-untyped-def]
         waited = 0.0
-        while not self._closed:
-            if self._conn.poll(_POLL_S):
+        while not closed():
+            if self.conn.poll(_POLL_S):
                 try:
-                    return self._conn.recv()
+                    return self.conn.recv()
                 except (EOFError, OSError):  # the child is gone (a close() racing this render resets it)
                     break
-            if not self._child.is_alive():
+            if not self.process.is_alive():
                 break
             waited += _POLL_S
             if timeout_s is not None and waited > timeout_s:
                 break
-        if self._closed:
+        if closed():
             return None
-        raise RuntimeError(f"the camera twin's world renderer stopped: {self._why()}")
+        raise RuntimeError(f"the camera twin's world renderer stopped: {self.why()}")
 
-    def _why(self) -> str:
-        code = self._child.exitcode
+    def why(self) -> str:
+        code = self.process.exitcode
         return "still starting" if code is None else f"exit code {code} (see its traceback above)"
 
 

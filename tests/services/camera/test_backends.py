@@ -71,21 +71,25 @@ def collect(cam: TwinCamera, n: int) -> list:
     return frames
 
 
-def test_world_frames_show_the_world_during_their_own_exposure(tmp_path: Path) -> None:
-    """Each frame equals an offline render of its own trigger's exposure, not of an earlier one."""
+@pytest.mark.parametrize("workers", [1, 2])
+def test_world_frames_show_the_world_during_their_own_exposure(tmp_path: Path, workers: int) -> None:
+    """Each frame equals an offline render of its own trigger's exposure, not of an earlier one, and comes
+    in trigger order also when two renderers work side by side."""
     rig_t0_ns = 1_790_000_000_000_000_000
     world = load_scenario("cup_saucer", seed=2, duration_s=TWIN_SESSION_S, start_ns=rig_t0_ns)
     exposure_ns = 4_000_000
-    source = WorldSource("cup_saucer", 2, rig_t0_ns, 320, 256, scale=0.25)
+    source = WorldSource("cup_saucer", 2, rig_t0_ns, 320, 256, scale=0.25, workers=workers)
     # Once the renderer runs, the clocks are set so that the frames fall in the first demo's first reach,
     # where the rig moves.
     t_now_s = world.truth.episodes[1].start_s + 3.6
     model = RigClockModel(rig_t0_ns, time.time_ns() - round(t_now_s * 1e9), rig_t0_ns // 10**9 - 10)
     cam = TwinCamera(model, source, "rgb8", exposure_ns, truth_path=tmp_path / "truth.jsonl")
+    assert cam.workers == workers
     frames = collect(cam, 6)
     truth = read_truth(tmp_path / "truth.jsonl")
     ok = [t for t in truth if t["status"] == "ok"]
     assert {t["status"] for t in truth} <= {"ok", "busy"} and len(ok) >= len(frames)
+    assert [f.frame_counter for f in frames] == sorted(f.frame_counter for f in frames)
     camera, clean = world.camera(scale=0.25), world.camera(scale=0.25, noise_dn=0.0)
     changed = 0
     for f, t in zip(frames, ok):

@@ -77,10 +77,11 @@ class ArmTrack:
             raise LookupError("the arm track is empty")
         if n == 1:
             return np.repeat(T[:1], len(t), axis=0)
-        # Only the samples around the queries: SLERP set up over the whole track would cost O(N) a query.
-        lo = max(int(np.searchsorted(stamps[:n], t.min(), side="right")) - 1, 0)
-        hi = min(int(np.searchsorted(stamps[:n], t.max(), side="left")) + 1, n)
-        lo, hi = min(lo, n - 2), max(hi, lo + 2)
+        if len(t) == 1:  # a camera frame's pose: one query, without setting up SLERP
+            i = min(max(int(np.searchsorted(stamps[:n], t[0], side="right")) - 1, 0), n - 2)
+            f = float(np.clip((t[0] - stamps[i]) / (stamps[i + 1] - stamps[i]), 0.0, 1.0))
+            return so3.interpolate_pose(T[i], T[i + 1], f)[None]
+        lo, hi = self._window(stamps[:n], t)
         return so3.interpolate_poses(stamps[lo:hi], T[lo:hi], t)
 
     def width(self, t_ns) -> np.ndarray:
@@ -88,8 +89,19 @@ class ArmTrack:
         stamps, _, width, n = self._snapshot()
         if n == 0:
             raise LookupError("the arm track is empty")
-        s = stamps[:n]
-        return np.interp((t - s[0]).astype(float), (s - s[0]).astype(float), width[:n])
+        lo, hi = self._window(stamps[:n], t) if n > 1 else (0, 1)
+        s = stamps[lo:hi]
+        return np.interp((t - s[0]).astype(float), (s - s[0]).astype(float), width[lo:hi])
+
+    @staticmethod
+    def _window(stamps: np.ndarray, t: np.ndarray) -> tuple[int, int]:
+        """The samples around the queries (at least two): interpolating over the whole track would cost
+        O(N) a query, and the track grows for as long as the arm runs."""
+        n = len(stamps)
+        lo = max(int(np.searchsorted(stamps, t.min(), side="right")) - 1, 0)
+        hi = min(int(np.searchsorted(stamps, t.max(), side="left")) + 1, n)
+        lo = min(lo, n - 2)
+        return lo, max(hi, lo + 2)  # (lo clamped first: past the newest sample lo + 2 would overrun)
 
     def _snapshot(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
         # The buffers are replaced when they grow: take all four under the lock. Rows below n never change.

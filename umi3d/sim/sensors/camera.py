@@ -12,7 +12,7 @@ only part of it, for speed.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import cv2
@@ -52,6 +52,8 @@ class SimCamera:
     noise_dn: float = 1.0  # σ of the sensor noise in 8-bit counts (0: none)
     blur_samples: int = 1  # instants averaged across the exposure window
     roi: tuple[int, int, int, int] | None = None  # (x, y, width, height): render only there, black elsewhere
+    # The rig's last hits and where its surfaces stood for them (`render._rig_hits`).
+    rig_hits_cache: tuple | None = field(default=None, init=False, repr=False)
 
     @property
     def width(self) -> int:

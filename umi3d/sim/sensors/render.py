@@ -4,8 +4,9 @@ The camera's pixel rays are fixed in its own frame, so they are laid out once in
 bounding cone each (`SimCamera.tiles`, `scene.bundles`); at each instant the tiles are turned into the
 world and every surface is intersected only with the tiles that can see it. The rig (gripper, fingers,
 hand; camera frame) is cast first: the world then only needs to beat the rig's hits, and surfaces
-hidden behind the fingers cost nothing. Everything runs in float32: a ray's hit is good to well under a
-micrometre, which no 8-bit pixel can show.
+hidden behind the fingers cost nothing; while the fingers stand still, the rig's hits are the last
+frame's. Everything runs in float32: a ray's hit is good to well under a micrometre, which no 8-bit pixel
+can show.
 
 Shading is Lambertian under one directional light plus ambient, evaluated in each surface's own frame
 (the light turned into it, so flat surfaces need no per-pixel normal rotation).
@@ -31,7 +32,7 @@ def render_linear(world, camera, t_s: float) -> np.ndarray:
     tiles = camera.tiles
     rig_rays = Rays.placed(tiles, np.eye(3), np.zeros(3), t_s)
     world_rays = Rays.placed(tiles, R_wc, p_wc, t_s)
-    rig_hits = world.rig_scene.cast_rays(rig_rays, exact=False)
+    rig_hits = _rig_hits(world.rig_scene, camera, rig_rays, t_s)
     world_hits = world.scene.cast_rays(world_rays, exact=False, best=rig_hits.distance)
     rgb = np.empty((tiles.n_rays, 3), np.float32)  # in the order of the rays, not of their slots
     rgb[:] = BACKGROUND_RGB
@@ -39,6 +40,21 @@ def render_linear(world, camera, t_s: float) -> np.ndarray:
     _shade(world.scene, world_rays, world_hits, world_hits.hit, LIGHT_DIR_WORLD, t_s, rgb)
     _shade(world.rig_scene, rig_rays, rig_hits, rig_seen, R_wc.T @ LIGHT_DIR_WORLD, t_s, rgb)
     return rgb
+
+
+def _rig_hits(rig_scene, camera, rays: Rays, t_s: float) -> Hits:
+    """The rig's hits. The rig stands still in the camera frame but for its moving parts (the fingers):
+    while every one of its surfaces is where it was for the camera's last frame, so are the hits."""
+    poses = [pose_at(s, t_s) for s in rig_scene.surfaces]
+    key = b"".join(R.tobytes() + p.tobytes() for R, p in poses)
+    cached = camera.rig_hits_cache
+    if cached is not None and cached[0] is rig_scene and cached[1] == key:
+        return cached[2]
+    hits = rig_scene.cast_rays(rays, exact=False)
+    for a in (hits.distance, hits.surface, hits.part):
+        a.flags.writeable = False  # shared by the frames that reuse them
+    camera.rig_hits_cache = (rig_scene, key, hits)
+    return hits
 
 
 def _shade(scene, rays: Rays, hits: Hits, seen: np.ndarray, light: np.ndarray, t_s: float,
