@@ -15,7 +15,9 @@ nodes:
   camera:
     service: camera
     inputs: {trigger: sync/trigger, clock: sync/clock}
-    sim: {backend: twin, twin: {source: world}}
+    # Two renderers side by side: one needs longer than a trigger period on a loaded two-core host, and
+    # the camera twin then skips triggers (2026-12-15: 468 -> 709 of ~1 310 frames, dataset 233 -> 373).
+    sim: {backend: twin, twin: {source: world, render_workers: 2}}
     real: {backend: genicam}
     compose: {volumes: ["/dev/bus/usb:/dev/bus/usb"], device_cgroup_rules: ["c 189:* rmw"]}
   lio:
