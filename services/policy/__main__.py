@@ -79,8 +79,9 @@ def run(node: Node[PolicyConfig]) -> None:
     chunks = 0
 
     def on_image(msg: Image) -> None:
+        # Decoded and transformed only if an observation takes it (a few of the 20 a second).
         try:
-            assembler.add_image(msg.header.stamp_ns, transform(to_rgb(msg), mask))
+            assembler.add_image(msg.header.stamp_ns, lambda: transform(to_rgb(msg), mask))
         except ValueError as e:
             h.reject("bad_image", str(e))
 

@@ -7,6 +7,10 @@ pose and gripper width are the robot's 100 Hz state interpolated (SE(3) slerp) a
 capture times. Before the history holds h steps, UMI's episode-start rule applies: the image of a
 missing step repeats the earliest one picked, and its pose is the one at the first image's time.
 Buffers are bounded by time and count: only the last `history_s` seconds of each stream are kept.
+An image may come as a function that makes it (decode and transform): it is then made only if an
+observation takes it, once. Most never are: an observation takes `obs_horizon` images, a few times a
+second, of the 20 that arrive each second; one that cannot be made (a corrupt JPEG) is dropped from the
+history and reported as `bad_image`.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from __future__ import annotations
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,6 +44,21 @@ class Tolerances:
     state_wait_ns: int = 20_000_000  # how long (wall time) to wait for a state at/after a new image
 
 
+class _Image:
+    """One image of the history: given, or made the first time it is asked for."""
+
+    __slots__ = ("_make", "_rgb")
+
+    def __init__(self, rgb: np.ndarray | Callable[[], np.ndarray]):
+        self._rgb, self._make = (None, rgb) if callable(rgb) else (rgb, None)
+
+    def rgb(self) -> np.ndarray:
+        if self._rgb is None:
+            self._rgb = self._make()  # type: ignore[misc]
+            self._make = None
+        return self._rgb
+
+
 class ObservationAssembler:
     """Fed by the bus callbacks (any thread), read by the inference loop."""
 
@@ -47,17 +67,18 @@ class ObservationAssembler:
         self.history_ns = int(history_s * 1e9)
         self.tol = tolerances or Tolerances(image_ns=layout.step_dt_ns // 2)
         self._lock = threading.Lock()
-        self._images: deque[tuple[int, np.ndarray]] = deque(maxlen=512)
+        self._images: deque[tuple[int, _Image]] = deque(maxlen=512)
         self._newest_arrival_ns = 0  # monotonic time the newest image arrived
         self._states: deque[tuple[int, np.ndarray, float]] = deque(maxlen=4096)
         self.start_pose: np.ndarray | None = None  # [x, y, z, rotvec] of the run's first observation
 
-    def add_image(self, stamp_ns: int, rgb: np.ndarray) -> None:
-        """An image already through the shared transform, stamped with its capture time."""
+    def add_image(self, stamp_ns: int, rgb: np.ndarray | Callable[[], np.ndarray]) -> None:
+        """An image through the shared transform (or a function giving it: called only if an observation
+        takes the image), stamped with its capture time."""
         with self._lock:
             if self._images and stamp_ns <= self._images[-1][0]:
                 raise ValueError(f"image at {stamp_ns} ns is not newer than the last ({self._images[-1][0]})")
-            self._images.append((stamp_ns, rgb))
+            self._images.append((stamp_ns, _Image(rgb)))
             self._newest_arrival_ns = time.monotonic_ns()
             while self._images[0][0] < stamp_ns - self.history_ns:
                 self._images.popleft()
@@ -127,12 +148,26 @@ class ObservationAssembler:
         pose = pose_repr.mat_to_pose(T)
         if self.start_pose is None:
             self.start_pose = pose[-1].copy()
+        rgb = self._made([images[j] for j in picked])
         return PolicyObservation(
             header=Header(stamp_ns=t_now, seq=seq, frame_id="robot_base", source=source),
             stamps_ns=stamps,
-            camera0_rgb=np.stack([images[j][1] for j in picked]),
+            camera0_rgb=rgb,
             eef_pos=pose[:, :3],
             eef_rot_axis_angle=pose[:, 3:],
             gripper_width=width,
             start_pose=self.start_pose,
         )
+
+    def _made(self, picked: list[tuple[int, _Image]]) -> np.ndarray:
+        """The picked images, made where they were not yet; one that cannot be made leaves the history."""
+        frames = []
+        for stamp, image in picked:
+            try:
+                frames.append(image.rgb())
+            except ValueError as e:
+                with self._lock:
+                    kept = ((s, i) for s, i in self._images if i is not image)
+                    self._images = deque(kept, maxlen=self._images.maxlen)
+                raise NotReadyError("bad_image", f"image at {stamp} ns: {e}") from e
+        return np.stack(frames)

@@ -112,3 +112,37 @@ def test_history_is_bounded():
         a.add_state(k * 50_000_000, np.eye(4), 0.0)
     assert len(a._images) == 11 and len(a._states) == 11
     assert torch.is_tensor(model_inputs(a.assemble())[obs.IMAGE_KEY])
+
+
+def test_images_are_made_only_when_an_observation_takes_them():
+    """The service hands over each frame's decode-and-transform: only the frames an observation picks
+    are made, each once; one that cannot be made (a corrupt JPEG) leaves the history as `bad_image`."""
+    layout = ObsLayout(dataset_fps=FPS, image_hw=(4, 4))  # obs_horizon 2: t and t − one step
+    a = ObservationAssembler(layout)
+    dt = layout.step_dt_ns
+    made: list[int] = []
+
+    def frame(k: int):  # type: ignore[no-untyped-def]
+        def make() -> np.ndarray:
+            made.append(k)
+            if k == 7:
+                raise ValueError("corrupt JPEG data")
+            return np.full((4, 4, 3), k, np.uint8)
+
+        return make
+
+    for k in range(5):
+        a.add_image(k * dt, frame(k))
+        a.add_state(k * dt, np.eye(4), 0.0)
+    assert made == []  # nothing decoded on arrival
+    np.testing.assert_array_equal(a.assemble().camera0_rgb[:, 0, 0, 0], [3, 4])
+    np.testing.assert_array_equal(a.assemble().camera0_rgb[:, 0, 0, 0], [3, 4])
+    assert made == [3, 4]  # each made once, the three older never
+    for k in (5, 6, 7):
+        a.add_image(k * dt, frame(k))
+        a.add_state(k * dt, np.eye(4), 0.0)
+    with pytest.raises(NotReadyError, match="corrupt JPEG") as e:
+        a.assemble()
+    assert e.value.reason == "bad_image" and a.newest_image_ns == 6 * dt
+    np.testing.assert_array_equal(a.assemble().camera0_rgb[:, 0, 0, 0], [5, 6])
+    assert made == [3, 4, 6, 7, 5]
