@@ -11,10 +11,10 @@ advance, so a render may start before the trigger fires and finish by the frame'
 source slower than the trigger rate makes a camera slower than its trigger, and such a camera skips the
 triggers that come while it is busy: after taking a trigger it takes the next one only a typical render
 time later (divided by the source's `workers`, the renders it runs at once; or 1/max_fps, if that is
-longer), like a real camera at its maximum frame rate. A skipped
-("busy") trigger gets no frame and does not advance the counter, so the service reports it as a trigger
-without a frame and pairs the later frames by the device clock. A render that runs slow on a loaded
-host delivers its frame late (counted in `late`) rather than skipping a trigger it had taken.
+longer), like a real camera at its maximum frame rate. A skipped ("busy") trigger gets no frame and does
+not advance the counter, so the service reports it as a trigger without a frame and pairs the later
+frames by the device clock. A render that runs slow on a loaded host delivers its frame late (counted
+in `late`) rather than skipping a trigger it had taken.
 
 Faults, by the position n of a trigger since the twin started (0, 1, 2, ...):
 

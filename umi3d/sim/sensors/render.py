@@ -44,7 +44,8 @@ def render_linear(world, camera, t_s: float) -> np.ndarray:
 
 def _rig_hits(rig_scene, camera, rays: Rays, t_s: float) -> Hits:
     """The rig's hits. The rig stands still in the camera frame but for its moving parts (the fingers):
-    while every one of its surfaces is where it was for the camera's last frame, so are the hits."""
+    while every one of its surfaces is where it was for the camera's last frame, so are the hits. (The
+    rig's shapes are rigid; a shape that changes with time, like the curtain, belongs to the world.)"""
     poses = [pose_at(s, t_s) for s in rig_scene.surfaces]
     key = b"".join(R.tobytes() + p.tobytes() for R, p in poses)
     cached = camera.rig_hits_cache
