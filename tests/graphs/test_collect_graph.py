@@ -1,16 +1,20 @@
 """The README's main job, live: `umi3d up collect --sim cup_saucer` — STM32, MID-360 and camera twins, the
 sync, lidar, camera, LIO, recorder and viewer services, and the simulated operator pressing record for
-each scripted episode — ends on its own with every episode recorded, complete and decodable."""
+each scripted episode — ends on its own with every episode recorded, complete and decodable, and every
+recorded image stamped with its own trigger's true exposure (the camera twin's truth)."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from services.recorder import check_episode, load_manifest
+from services.recorder import check_episode, load_manifest, read_episode
+
+MAX_STAMP_ERROR_NS = 100_000  # 0.1 ms: every image stamped with its own trigger's true exposure
 
 
 @pytest.mark.realtime
@@ -39,3 +43,15 @@ def test_collect_graph_records_every_scripted_episode(tmp_path: Path) -> None:
         assert counts["lio/camera_pose"] >= 0.5 * counts["lidar/cloud"], counts
         assert counts.get("camera/image", 0) >= seconds, counts
     assert (run / "live.rrd").stat().st_size > 100_000
+
+    # The camera twin's truth: each trigger's real exposure, and whether the camera took it.
+    truth = {t["trigger_index"]: t for t in map(json.loads, (run / "sim" / "camera_truth.jsonl").open())}
+    images = [
+        m for e in manifest.episodes for _, m in read_episode(session / e.file, streams=["camera/image"])
+    ]
+    assert len(images) >= 4 * len(manifest.episodes), len(images)
+    for img in images:
+        t = truth[img.trigger_index]
+        assert t["status"] == "ok", t
+        assert abs(img.exposure_start_ns - t["exposure_start_ns"]) <= MAX_STAMP_ERROR_NS, (img.header, t)
+        assert abs(img.exposure_end_ns - t["exposure_end_ns"]) <= MAX_STAMP_ERROR_NS, (img.header, t)
