@@ -45,7 +45,8 @@ def test_collect_graph_records_every_scripted_episode(tmp_path: Path) -> None:
     assert (run / "live.rrd").stat().st_size > 100_000
 
     # The camera twin's truth: each trigger's real exposure, and whether the camera took it.
-    truth = {t["trigger_index"]: t for t in map(json.loads, (run / "sim" / "camera_truth.jsonl").open())}
+    truth_lines = (run / "sim" / "camera_truth.jsonl").read_text().splitlines()
+    truth = {t["trigger_index"]: t for t in map(json.loads, truth_lines)}
     images = [
         m for e in manifest.episodes for _, m in read_episode(session / e.file, streams=["camera/image"])
     ]
