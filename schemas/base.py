@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import typing
 from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 from typing import Any, ClassVar
 
 import numpy as np
@@ -25,11 +26,16 @@ class Array:
 
     dtype: str
     shape: tuple[int | None, ...] | None = None
+    # The parsed dtype, made once: every message built or decoded checks against it.
+    np_dtype: np.dtype = dataclass_field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "np_dtype", np.dtype(self.dtype))
 
     def check(self, value: Any, field: str = "array") -> np.ndarray:
-        arr = np.asarray(value, dtype=self.dtype) if not isinstance(value, np.ndarray) else value
-        if arr.dtype != np.dtype(self.dtype):
-            raise ValueError(f"{field}: dtype {arr.dtype.str} is not {np.dtype(self.dtype).str}")
+        arr = np.asarray(value, dtype=self.np_dtype) if not isinstance(value, np.ndarray) else value
+        if arr.dtype != self.np_dtype:
+            raise ValueError(f"{field}: dtype {arr.dtype.str} is not {self.np_dtype.str}")
         if self.shape is not None and (
             arr.ndim != len(self.shape)
             or any(want is not None and got != want for got, want in zip(arr.shape, self.shape))

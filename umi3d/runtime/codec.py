@@ -12,13 +12,13 @@ no copies. On the bus, `meta` rides in the zenoh attachment and the schema id in
 
 from __future__ import annotations
 
-import json
 import math
 import struct
 from dataclasses import dataclass
 
 import numpy as np
 from pydantic import ValidationError
+from pydantic_core import from_json
 
 from schemas.base import Message
 from schemas.registry import SchemaError, lookup
@@ -49,17 +49,25 @@ def encode(msg: Message) -> Encoded:
     if not cls.ARRAYS:
         return Encoded(cls.schema_id(), msg.model_dump_json().encode(), None)
     present = [(name, arr) for name, arr in msg.arrays().items() if arr is not None]
-    shapes = {name: list(arr.shape) for name, arr in present}
-    scalar_json = msg.model_dump_json(exclude=set(cls.ARRAYS)).encode()
-    meta = (
-        scalar_json[:-1]
-        + b',"'
-        + ARRAYS_KEY.encode()
-        + b'":'
-        + json.dumps(shapes, separators=(",", ":")).encode()
-        + b"}"
-    )
-    return Encoded(cls.schema_id(), meta, _join(present))
+    scalar_json = msg.__pydantic_serializer__.to_json(msg, exclude=_array_names(cls))
+    return Encoded(cls.schema_id(), scalar_json[:-1] + _shapes_json(present), _join(present))
+
+
+def _array_names(cls: type[Message]) -> set[str]:
+    names = _ARRAY_NAMES.get(cls)
+    if names is None:
+        names = _ARRAY_NAMES[cls] = set(cls.ARRAYS)
+    return names
+
+
+_ARRAY_NAMES: dict[type[Message], set[str]] = {}
+
+
+def _shapes_json(present: list[tuple[str, np.ndarray]]) -> bytes:
+    """`,"__arrays__":{name:[dims]...}}`: the bytes json.dumps would give, without its Python-level
+    encoder (at a sensor's rate every step runs with cold caches, and json.dumps is ~0.1 ms of them)."""
+    tables = ",".join(f'"{name}":[{",".join(map(str, arr.shape))}]' for name, arr in present)
+    return f',"{ARRAYS_KEY}":{{{tables}}}}}'.encode()
 
 
 def _layout(arrays: list[tuple[str, np.dtype, tuple[int, ...]]]) -> tuple[list[int], int]:
@@ -85,7 +93,7 @@ def allocate(cls: type[Message], **shapes: tuple[int, ...]) -> dict[str, np.ndar
     A producer that fills these in place (e.g. a LiDAR scan assembler) is published without a copy.
     """
     names = [n for n in cls.ARRAYS if n in shapes]
-    spec = [(n, np.dtype(cls.ARRAYS[n].dtype), tuple(shapes[n])) for n in names]
+    spec = [(n, cls.ARRAYS[n].np_dtype, tuple(shapes[n])) for n in names]
     starts, total = _layout(spec)
     buf = _Packed(total)
     arrays = {
@@ -123,12 +131,15 @@ def _buffer_of(arr: np.ndarray) -> bytes | bytearray | None:
 
 
 def _whole_buffer(arr: np.ndarray) -> bytes | bytearray | None:
-    """The bytes/bytearray that `arr` views exactly (same start, same size), if any."""
+    """The bytes/bytearray that `arr` views exactly (same start, same size), if any.
+
+    A contiguous array inside a buffer that is as long as the buffer starts where the buffer starts,
+    so the sizes alone decide (no data-pointer lookups: those cost ~0.1 ms cold at a sensor's rate).
+    """
     base = _buffer_of(arr)
-    if base is None or not arr.flags.c_contiguous or arr.nbytes != len(base):
+    if base is None or arr.nbytes != len(base) or not arr.flags.c_contiguous:
         return None
-    start = np.frombuffer(base, np.uint8, count=1).__array_interface__["data"][0]
-    return base if arr.__array_interface__["data"][0] == start else None
+    return base
 
 
 def _shared_buffer(present: list[tuple[str, np.ndarray]]) -> bytes | bytearray | None:
@@ -152,7 +163,7 @@ def decode(
     try:
         if not cls.ARRAYS:
             return cls.model_validate_json(meta)
-        fields = json.loads(meta)
+        fields = from_json(meta)
     except ValidationError as e:
         raise SchemaError("malformed", f"{schema_id}: invalid message: {_first_error(e)}") from None
     except (ValueError, UnicodeDecodeError) as e:
@@ -177,7 +188,7 @@ def _split(schema_id: str, cls: type[Message], shapes: dict, payload: bytes) -> 
         shape = shapes[name]
         if not isinstance(shape, list) or not all(isinstance(d, int) and d >= 0 for d in shape):
             raise SchemaError("malformed", f"{schema_id}: bad shape {shape!r} for array {name}")
-        dtype = np.dtype(cls.ARRAYS[name].dtype)
+        dtype = cls.ARRAYS[name].np_dtype
         count = math.prod(shape)
         nbytes = count * dtype.itemsize
         offset = _padded(offset)
