@@ -6,7 +6,8 @@ For each case it prints one JSON object per transport ("typed", "raw") and one w
 latency p50/p99 at the sensor's rate (one-way, sender and receiver share the host clock) and
 throughput (a burst sent as fast as the bus takes it). "typed" includes building the message header,
 encoding, zenoh, and decoding to a message with numpy views; "raw" sends prepared bytes and receives
-`to_bytes()` — the floor any zenoh user pays.
+`to_bytes()` — the floor any zenoh user pays. Each latency is split where it goes, at zenoh's put
+timestamp and at the subscriber callback's entry: send (build, encode, put), wire, receive (decode).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +28,7 @@ import zenoh
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from schemas import EpisodeEvent, Header, Image, Imu, PointCloud  # noqa: E402
-from umi3d.runtime.bus import Bus, BusConfig  # noqa: E402
+from umi3d.runtime.bus import Bus, BusConfig, decode_sample, published_ns  # noqa: E402
 from umi3d.runtime.launcher import free_port  # noqa: E402
 
 STAMP = struct.Struct("<q")
@@ -117,28 +119,43 @@ def _cloud_arrays(rng: np.random.Generator, n: int) -> dict[str, np.ndarray]:
 
 def sink(endpoint: str) -> None:
     bus = Bus(BusConfig(listen=[endpoint]))
-    lat: dict[str, list[int]] = {}
+    lat: dict[str, list[tuple[int, int, int, int]]] = {}  # (total, send, wire, receive) ns per message
     first_last: dict[str, list[int]] = {}
     lock = threading.Lock()
     done = threading.Event()
 
-    def record(tag: str, stamp_ns: int) -> None:
+    def record(tag: str, stamp_ns: int, sample: zenoh.Sample, called_ns: int) -> None:
+        """Split each message's latency at zenoh's put timestamp and at the callback's entry: send (build,
+        encode, put), wire (zenoh from put to our callback) and receive (decode)."""
         now = time.time_ns()
+        put_ns = published_ns(sample) or called_ns
         with lock:
-            lat.setdefault(tag, []).append(now - stamp_ns)
+            lat.setdefault(tag, []).append(
+                (now - stamp_ns, put_ns - stamp_ns, called_ns - put_ns, now - called_ns)
+            )
             fl = first_last.setdefault(tag, [now, now, 0])
             fl[1], fl[2] = now, fl[2] + 1
+
+    def on_typed(tag: str, schema: type) -> Callable[[zenoh.Sample], None]:
+        def on_sample(sample: zenoh.Sample) -> None:
+            called_ns = time.time_ns()
+            msg = decode_sample(sample, schema)  # what Bus.subscribe runs before its handler
+            record(tag, msg.header.stamp_ns, sample, called_ns)
+
+        return on_sample
+
+    def on_raw(tag: str) -> Callable[[zenoh.Sample], None]:
+        def on_sample(sample: zenoh.Sample) -> None:
+            called_ns = time.time_ns()
+            record(tag, STAMP.unpack_from(sample.payload.to_bytes())[0], sample, called_ns)
+
+        return on_sample
 
     for case, (_, schema) in CASES.items():
         for phase in ("lat", "tput"):
             tag = f"{case}/{phase}"
-            bus.subscribe(
-                f"bench/typed/{tag}", schema, lambda m, t=f"typed/{tag}": record(t, m.header.stamp_ns)
-            )
-            bus.subscribe_raw(
-                f"bench/raw/{tag}",
-                lambda s, t=f"raw/{tag}": record(t, STAMP.unpack_from(s.payload.to_bytes())[0]),
-            )
+            bus.subscribe_raw(f"bench/typed/{tag}", on_typed(f"typed/{tag}", schema))
+            bus.subscribe_raw(f"bench/raw/{tag}", on_raw(f"raw/{tag}"))
 
     def on_query(q: zenoh.Query) -> None:
         with lock:
@@ -215,7 +232,10 @@ def run_case(bus: Bus, case: str, seconds: float, burst: int, rounds: int, bufs:
     payload = len(_raw_payload(case, bufs))
     rows = []
     for transport in ("typed", "raw"):
-        lat_ms = np.array(latency.get(f"{transport}/{case}/lat", [np.nan])) / 1e6
+        parts_ms = (
+            np.array(latency.get(f"{transport}/{case}/lat", [[np.nan] * 4]), float).reshape(-1, 4) / 1e6
+        )
+        lat_ms = parts_ms[:, 0]
         tput = float(np.median(rates[transport])) if rates[transport] else float("nan")
         rows.append(
             {
@@ -224,6 +244,12 @@ def run_case(bus: Bus, case: str, seconds: float, burst: int, rounds: int, bufs:
                 "bytes": payload,
                 "latency_p50_ms": round(float(np.percentile(lat_ms, 50)), 4),
                 "latency_p99_ms": round(float(np.percentile(lat_ms, 99)), 4),
+                # Where the p50 goes: send (build + encode + put), wire (zenoh), receive (decode).
+                **{
+                    f"{part}_p50_ms": round(float(np.median(parts_ms[:, i])), 4)
+                    for i, part in enumerate(("send", "wire", "receive"), start=1)
+                },
+                "wire_p99_ms": round(float(np.percentile(parts_ms[:, 2], 99)), 4),
                 "received": len(lat_ms),
                 "sent": n,
                 "throughput_msg_s": round(tput, 1),
