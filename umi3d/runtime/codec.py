@@ -53,6 +53,9 @@ def encode(msg: Message) -> Encoded:
     return Encoded(cls.schema_id(), scalar_json[:-1] + _shapes_json(present), _join(present))
 
 
+_ARRAY_NAMES: dict[type[Message], set[str]] = {}  # per class: the fields the JSON part leaves out
+
+
 def _array_names(cls: type[Message]) -> set[str]:
     names = _ARRAY_NAMES.get(cls)
     if names is None:
@@ -60,12 +63,10 @@ def _array_names(cls: type[Message]) -> set[str]:
     return names
 
 
-_ARRAY_NAMES: dict[type[Message], set[str]] = {}
-
-
 def _shapes_json(present: list[tuple[str, np.ndarray]]) -> bytes:
-    """`,"__arrays__":{name:[dims]...}}`: the bytes json.dumps would give, without its Python-level
-    encoder (at a sensor's rate every step runs with cold caches, and json.dumps is ~0.1 ms of them)."""
+    """`,"__arrays__":{name:[dims]...}}`: the bytes json.dumps would give (names are identifiers, dims
+    ints), without its Python-level encoder (at a sensor's rate every step runs with cold caches, and
+    json.dumps is ~0.1 ms of them)."""
     tables = ",".join(f'"{name}":[{",".join(map(str, arr.shape))}]' for name, arr in present)
     return f',"{ARRAYS_KEY}":{{{tables}}}}}'.encode()
 
