@@ -51,13 +51,13 @@ def run(node: Node[CameraConfig]) -> None:
         while not node.stop.is_set():
             # A frame held for its trigger event is looked at again in 1 ms, not at the next frame.
             raw = backend.read(0.001 if pairer.waiting else 0.05)
+            if not backend.triggered:
+                if raw is not None:
+                    free_run(node, clock, raw, quality, publish, exposure_ns, cfg.opencv.latency_ms)
+                continue
             # Encoded on arrival, before pairing: a frame whose trigger event is late waits while it is
             # compressed, not after.
             frame = encode_frame(raw, quality) if raw is not None else None
-            if not backend.triggered:
-                if frame is not None:
-                    free_run(node, clock, frame, publish, exposure_ns, cfg.opencv.latency_ms)
-                continue
             with lock:
                 if frame is not None:
                     pairer.add_frame(frame)
@@ -71,12 +71,14 @@ def run(node: Node[CameraConfig]) -> None:
         backend.close()
 
 
-def free_run(node, clock, frame, publish, exposure_ns, latency_ms) -> None:  # type: ignore[no-untyped-def]
-    """No trigger: the exposure ended `latency_ms` before the frame arrived, converted to rig time."""
-    end = clock.to_rig(frame.host_ns - round(latency_ms * 1e6))
+def free_run(node, clock, raw, quality, publish, exposure_ns, latency_ms) -> None:  # type: ignore[no-untyped-def]
+    """No trigger: the exposure ended `latency_ms` before the frame arrived, converted to rig time. A
+    frame from before the first TimeSync has no rig time: it is dropped before it is encoded."""
+    end = clock.to_rig(raw.host_ns - round(latency_ms * 1e6))
     if end is None:
         node.health.reject("no_rig_clock", "free-running frame before the first TimeSync")
         return
+    frame = encode_frame(raw, quality)
     publish(frame, end - (frame.exposure_ns or exposure_ns), -1)
 
 

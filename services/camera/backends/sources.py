@@ -15,6 +15,9 @@ class PatternSource:
     """A textured card (gradients, edges, grain: JPEG has real work) with the trigger index written as
     32 black/white cells along the top, most significant bit first. `read_index` gets it back."""
 
+    workers = 1
+    last_render_ns = None  # a render is a copy: the camera times it
+
     def __init__(self, width: int = 1280, height: int = 1024, seed: int = 0) -> None:
         rng = np.random.default_rng(seed)
         y, x = np.mgrid[0:height, 0:width].astype(np.float32)
@@ -44,6 +47,9 @@ class PatternSource:
             value = 255 if (trigger_index >> (BITS - 1 - b)) & 1 else 0
             img[0:CELL, b * CELL : (b + 1) * CELL] = value
         return img
+
+    def close(self) -> None:
+        """Nothing to release."""
 
 
 def read_index(image: np.ndarray) -> int:

@@ -56,10 +56,22 @@ LATE_NS = 5_000_000  # a frame delivered this much after its due time counts as 
 
 
 class ImageSource(Protocol):
+    """What the camera twin shows: `PatternSource` (a test card) or `WorldSource` (the simulated world)."""
+
+    workers: int  # renders it runs at once (render is called from that many threads)
+
+    @property
+    def last_render_ns(self) -> int | None:
+        """The time this thread's last render took without its waits (for the arm's pose, say): the
+        camera's busy time. None: the camera times the call itself."""
+        ...
+
     def render(self, trigger_index: int, start_ns: int, exposure_ns: int, encoding: str) -> np.ndarray | None:
         """What the sensor reads out (in `encoding`) for the exposure [start_ns, start_ns + exposure_ns];
         None once the source is closed."""
         ...
+
+    def close(self) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -103,7 +115,7 @@ class TwinCamera:
         # earlier than that before the frame is due), so this holds a few entries at most.
         self._decided: queue.Queue[_Exposure] = queue.Queue()
         self._render_ns: deque[int] = deque(maxlen=RENDER_HISTORY)
-        self.workers = int(getattr(source, "workers", 1))
+        self.workers = source.workers
         self._renders = ThreadPoolExecutor(self.workers, thread_name_prefix="camera-twin-render")
         self._free_workers = threading.Semaphore(self.workers)
         self._stop = threading.Event()
@@ -127,9 +139,7 @@ class TwinCamera:
 
     def close(self) -> None:
         self._stop.set()
-        close_source = getattr(self.source, "close", None)
-        if close_source is not None:
-            close_source()
+        self.source.close()
         for thread in self._threads:
             thread.join(timeout=5)
         self._threads = []
@@ -223,7 +233,7 @@ class TwinCamera:
         pixels = self.source.render(k, start_ns, end_ns - start_ns, self.pixel_format)
         # A source that waits for its scene (the arm's pose) reports its own render time: the wait is
         # latency, not time the camera is busy.
-        spent = getattr(self.source, "last_render_ns", None)
+        spent = self.source.last_render_ns
         self._render_ns.append(spent if spent is not None else time.perf_counter_ns() - began)
         return pixels
 
