@@ -8,6 +8,9 @@ if TYPE_CHECKING:
     from schemas.base import Message
 
 _REGISTRY: dict[str, type[Message]] = {}
+# Every message's header is looked up: the answers are kept (only the successful ones, so the table
+# holds at most one entry per registered schema and reader, whatever a sender puts in its headers).
+_FOUND: dict[tuple[str, type[Message] | None], type[Message]] = {}
 
 
 class SchemaError(ValueError):
@@ -23,6 +26,7 @@ def register(cls: type[Message]) -> None:
     if known is not None and known is not cls and known.__qualname__ != cls.__qualname__:
         raise RuntimeError(f"schema {cls.schema_id()} registered twice ({known} and {cls})")
     _REGISTRY[cls.schema_id()] = cls
+    _FOUND.clear()  # a class registered again (a reloaded module): its old self must not be answered
 
 
 def split_schema_id(schema_id: str) -> tuple[str, int]:
@@ -37,6 +41,13 @@ def lookup(schema_id: str, expected: type[Message] | None = None) -> type[Messag
 
     Raises SchemaError naming both the schema received and the one expected.
     """
+    cls = _FOUND.get((schema_id, expected))
+    if cls is None:
+        cls = _FOUND[(schema_id, expected)] = _lookup(schema_id, expected)
+    return cls
+
+
+def _lookup(schema_id: str, expected: type[Message] | None) -> type[Message]:
     name, version = split_schema_id(schema_id)
     if expected is not None:
         if name != expected.SCHEMA:

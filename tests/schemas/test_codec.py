@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from schemas import Image, Imu, PointCloud, Pose, SchemaError, all_schemas
+from schemas.registry import lookup
 from tests.fixtures.messages import examples
 from umi3d.runtime.codec import decode, encode, pack, unpack
 
@@ -72,6 +73,19 @@ def test_wrong_schema_and_unknown_schema() -> None:
     assert err.value.reason == "unknown_schema"
     with pytest.raises(SchemaError, match="malformed schema id"):
         decode("no-version", b"{}", None)
+
+
+def test_schema_lookups_are_kept_only_when_they_succeed() -> None:
+    """The registry keeps each reader's answers; a refusal must stay a refusal, every time."""
+    for _ in range(2):
+        assert lookup("umi3d.Image/1", Image) is Image
+        assert lookup("umi3d.Image/1") is Image
+        with pytest.raises(SchemaError, match="expected umi3d.Imu/1"):
+            lookup("umi3d.Image/1", Imu)
+        with pytest.raises(SchemaError, match="this reader understands umi3d.Image/1"):
+            lookup("umi3d.Image/7", Image)
+        with pytest.raises(SchemaError, match="unknown schema acme.Thing/1"):
+            lookup("acme.Thing/1")
 
 
 def test_malformed_headers() -> None:
