@@ -16,7 +16,9 @@ with A the rotation that aligns the estimate's world to the truth's at the first
 as the corridor's metrics use). A static start cannot tell tilt from bias, so the bias and gravity parts
 are each large (tens of mm/s²) and cancel; their sum with the attitude part is what drifts.
 
-Prints one JSON object per time bin and one per stretch of motion between rests.
+Prints one JSON object per time bin, one per stretch of motion between rests, and one with the worst
+10 s each part alone would drift (dead reckoning along the axis, the velocity zeroed at every rest),
+beside the filter's own worst 10 s of axial error.
 """
 
 from __future__ import annotations
@@ -126,7 +128,33 @@ def budget(scenario: str, seed: int, duration_s: float, cache: Path, bin_s: floa
             "v_err_start_mm_s": round(1e3 * float(v_err[min(end_a + 1, stop)]), 1),
             "v_err_end_mm_s": round(1e3 * float(v_err[stop]), 1),
         })  # fmt: skip
+    # What each part alone would drift: dead reckoning along the axis, the velocity zeroed at every rest.
+    in_rest = still[at]
+    p_err = (np.array([A @ s.p for _, s, _ in states]) - p) @ axis
+    # (bias and gravity alone are tens of mm/s² that cancel: only their sum means something.)
+    worst = {"attitude": worst_10s(sec, dead_reckoned(sec, parts["attitude"], in_rest))}
+    worst["bias_and_gravity"] = worst_10s(sec, dead_reckoned(sec, parts["bias"] + parts["gravity"], in_rest))
+    worst["total"] = worst_10s(sec, dead_reckoned(sec, total, in_rest))
+    worst["filter_axial_error"] = worst_10s(scan_sec, p_err)
+    rounded = {k: round(w, 3) for k, w in worst.items()}
+    out.append({"scenario": scenario, "seed": seed, "worst_10s_m": rounded})
     return out
+
+
+def dead_reckoned(sec: np.ndarray, a: np.ndarray, in_rest: np.ndarray) -> np.ndarray:
+    """Position from integrating the acceleration `a`, with the velocity held at 0 through every rest."""
+    dt = np.diff(sec, prepend=sec[0])
+    v = np.zeros_like(a)
+    for k in range(1, len(a)):
+        v[k] = 0.0 if in_rest[k] else v[k - 1] + 0.5 * (a[k] + a[k - 1]) * dt[k]
+    return np.cumsum(v * dt)
+
+
+def worst_10s(sec: np.ndarray, x: np.ndarray) -> float:
+    """The largest change of x over any 10 s."""
+    j = np.searchsorted(sec, sec + 10.0)
+    ok = j < len(sec)
+    return float(np.max(np.abs(x[j[ok]] - x[ok]))) if ok.any() else 0.0
 
 
 def main(argv: list[str] | None = None) -> int:
