@@ -9,20 +9,12 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import pytest
 import yaml
 
 from schemas import Health, Image
 from tests.services.sync.helpers import Rig
 
 FRAMES = 25
-
-
-@pytest.fixture
-def rig(tmp_path: Path):  # type: ignore[no-untyped-def]
-    r = Rig(tmp_path)
-    yield r
-    r.close()
 
 
 def test_frames_before_the_first_time_sync_are_counted_and_dropped(rig: Rig, tmp_path: Path) -> None:

@@ -5,9 +5,7 @@ from __future__ import annotations
 
 import json
 import time
-from pathlib import Path
 
-import pytest
 import yaml
 
 from schemas import Health, Image
@@ -15,13 +13,6 @@ from services.camera.backends.sources import read_index
 from tests.services.sync.helpers import Rig
 
 MAX_STAMP_ERROR_NS = 100_000  # 0.1 ms
-
-
-@pytest.fixture
-def rig(tmp_path: Path):  # type: ignore[no-untyped-def]
-    r = Rig(tmp_path)
-    yield r
-    r.close()
 
 
 def test_images_carry_their_own_trigger_and_true_exposure(rig: Rig) -> None:

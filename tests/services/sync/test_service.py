@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 import pytest
 
@@ -18,13 +17,6 @@ DRIFT_PPM = 50.0
 # the twin's start-up (checked below) and the replug comes last.
 FAULTS = ["corrupt@12", "truncate@14.02", "garbage@16.02", "miss_pps@17.9", "backwards@20.9", "replug@23.5:2"]
 FIRST_FAULT_S = 12.0
-
-
-@pytest.fixture
-def rig(tmp_path: Path):  # type: ignore[no-untyped-def]
-    r = Rig(tmp_path)
-    yield r
-    r.close()
 
 
 @pytest.mark.slow
