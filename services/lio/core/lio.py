@@ -127,11 +127,15 @@ class Lio:
                 x = self._with_velocity(x)
             quality = assess(result, x_prior, self.params, float(np.linalg.norm(segment.omega[-1])))
             self.still = self.use_imu and self.params.zupt and self._is_still(x, result.weak)
+            unseen_vel_cov = None
             if self.use_imu:
                 self.drift.observe(x.stamp_ns, self.still, x.v, result.weak)
+                # The velocity variance the stretch of motion built along what the LiDAR cannot see,
+                # before this scan's rest (if it is one) ends the stretch.
+                unseen_vel_cov = self.unobserved.velocity_covariance(x.stamp_ns)
                 self.unobserved.update(x.stamp_ns, result.weak, self.still)
             if self.still:
-                x, P = zero_velocity_update(x, P, self.params.zupt_vel_std_m_s)
+                x, P = zero_velocity_update(x, P, self.params.zupt_vel_std_m_s, unseen_vel_cov)
             if not {"diverged", "jump", "lost"} & set(quality.flags):  # a bad pose never enters the map
                 self._insert(x, P, points, cov)
         self._prev, self.x = self.x, x

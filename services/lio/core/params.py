@@ -91,8 +91,9 @@ class LioParams(BaseModel):
     degenerate_acc_std_m_s2: float = Field(
         0.01,
         ge=0,
-        description="reported covariance: 1σ acceleration error dead-reckoned along directions the LiDAR "
-        "cannot see (unobserved.py; g × 1 mrad of pitch error)",
+        description="1σ acceleration error dead-reckoned along directions the LiDAR cannot see: the "
+        "reported covariance, and the velocity variance a ZUPT starts from there (unobserved.py; g × 1 mrad "
+        "of pitch error)",
     )
     max_residual_rms_m: float = Field(0.05, gt=0, description="above: high_residual")
     max_jump_m: float = Field(0.10, gt=0, description="update correction above this: jump")

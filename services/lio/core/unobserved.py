@@ -9,7 +9,10 @@ unobservable world direction, the position variance of dead reckoning with an ac
 a stretch: it stops the velocity error, not the position error already made, so finished stretches add
 up. When the LiDAR observes the direction again the count starts over. σ_a defaults to 0.01 m/s², the
 gravity that 1 mrad of pitch error leaks into the axis (the corridor's map pitch wanders 0.5–2 mrad).
-The filter itself keeps its P: this changes what is reported, not the estimate.
+The filter itself keeps its P: this changes what is reported, not the estimate, except at a rest. There
+the zero-velocity update is given the velocity variance of the same dead reckoning, (σ_a τ)², along the
+unobserved directions (`velocity_covariance`): with the filter's own (a few mm/s) it took back a 30–50
+mm/s axial velocity error only a fraction per scan, and a short rest left most of it in place.
 """
 
 from __future__ import annotations
@@ -43,6 +46,14 @@ class UnobservedDirections:
         if self._since_ns is None:
             return 0.0
         return self._done_var + self._stretch_var(stamp_ns)
+
+    def velocity_covariance(self, stamp_ns: int) -> np.ndarray:
+        """The dead-reckoning velocity covariance (3×3 world, m²/s²) the current stretch of motion has
+        built along the unobserved directions by stamp_ns: (σ_a τ)² along each."""
+        if self._since_ns is None:
+            return np.zeros((3, 3))
+        tau = max(stamp_ns - self._since_ns, 0) * 1e-9
+        return (self.acc_std * tau) ** 2 * (self._weak @ self._weak.T)
 
     def reported(self, P: np.ndarray, stamp_ns: int) -> np.ndarray:
         """P with the dead-reckoning variance added along the unobserved directions (a copy)."""

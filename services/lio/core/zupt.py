@@ -92,8 +92,15 @@ class PoseHistory:
         return True
 
 
-def zero_velocity_update(x: State, P: np.ndarray, std_m_s: float) -> tuple[State, np.ndarray]:
+def zero_velocity_update(
+    x: State, P: np.ndarray, std_m_s: float, unobserved_vel_cov: np.ndarray | None = None
+) -> tuple[State, np.ndarray]:
     """The Kalman update with the measurement v = 0 (σ = std_m_s per axis); Joseph form.
+
+    `unobserved_vel_cov` (3×3 world) is added to P's velocity block first: the variance dead reckoning
+    has built along directions the LiDAR cannot see, which P does not hold (unobserved.py). Sim corridor
+    with a 2 s pause every ~4 m, eight seeds, worst 10 s mean: live 0.38 -> 0.27 m, offline 0.13 ->
+    0.08 m; without the pauses (rests 21-28 s apart) 0.79 / 0.29 -> 0.78 / 0.29 m.
 
     The accelerometer bias and gravity are left as they are (their gain rows are zero; the Joseph form
     keeps P consistent for any gain). At rest, the LiDAR map's pitch error (0.5-2 mrad in the sim
@@ -102,6 +109,9 @@ def zero_velocity_update(x: State, P: np.ndarray, std_m_s: float) -> tuple[State
     live 7.7 -> 2.6 m, offline 7.7 -> 1.7 m, together with the loose mean test above.
     """
     dim = P.shape[0]
+    if unobserved_vel_cov is not None:
+        P = P.copy()
+        P[VEL, VEL] += unobserved_vel_cov
     H = np.zeros((3, dim))
     H[:, VEL] = np.eye(3)
     S = P[VEL, VEL] + np.eye(3) * std_m_s**2

@@ -29,3 +29,15 @@ def test_only_the_unobserved_direction_is_grown():
     grown = R - P
     assert np.isclose(grown[POS, POS][0, 0], 0.25) and np.count_nonzero(grown) == 1
     assert UnobservedDirections(0.01).reported(P, 10 * S) is P  # nothing unobserved: P as it is
+
+
+def test_velocity_covariance_is_that_of_the_current_stretch_only():
+    u = UnobservedDirections(0.01)
+    assert not np.any(u.velocity_covariance(5 * S))  # nothing unobserved yet
+    u.update(0, AXIS, still=False)
+    V = u.velocity_covariance(20 * S)
+    assert np.isclose(V[0, 0], (0.01 * 20) ** 2) and np.count_nonzero(V) == 1  # σ_v = 0.2 m/s
+    u.update(20 * S, AXIS, still=True)  # a rest resets the velocity error (not the position's)
+    assert np.isclose(u.velocity_covariance(22 * S)[0, 0], (0.01 * 2) ** 2)
+    u.update(23 * S, np.zeros((3, 0)), still=False)
+    assert not np.any(u.velocity_covariance(30 * S))

@@ -76,6 +76,22 @@ def test_zero_velocity_update_leaves_acc_bias_and_gravity_alone():
     np.testing.assert_allclose(P2[BA, BA], P[BA, BA])  # nothing learnt about them
 
 
+def test_a_rest_takes_back_an_unobserved_velocity_error_the_filter_is_sure_of():
+    """Along a corridor's axis P claims a few mm/s while dead reckoning has made tens: given that
+    variance, one ZUPT removes the error; with P's own it removes only a fraction."""
+    P = initial_covariance(DIM)
+    P[VEL, VEL] = np.eye(3) * 0.004**2
+    x0 = state(v=(0.05, 0.0, 0.0))
+    axis = np.array([[1.0], [0.0], [0.0]])
+    P_before = P.copy()
+    sure, _ = zero_velocity_update(x0, P, 0.01)
+    honest, P2 = zero_velocity_update(x0, P, 0.01, (0.01 * 8.0) ** 2 * (axis @ axis.T))  # 8 s walked
+    assert sure.v[0] > 0.04  # 86 % of the error survives
+    assert abs(honest.v[0]) < 0.01
+    np.testing.assert_array_equal(P, P_before)  # the caller's P is left alone
+    assert np.all(np.linalg.eigvalsh(P2) > -1e-12)
+
+
 def test_lio_applies_zero_velocity_updates_only_while_the_rig_rests():
     motion = Motion(static_s=2.0)
     seq = make_sequence(duration_s=4.0, points=1500, motion=motion, gyro_std=1e-3, acc_std=0.014)
