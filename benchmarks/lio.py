@@ -4,7 +4,7 @@ simulated rig's scenarios (full MID-360 density, ground truth from the world), i
     python benchmarks/lio.py [--duration 60] [--seeds 0,1,2] [--scenarios room,white_wall,...] [--cache DIR]
 
 Prints one JSON object per (scenario, method): ATE RMSE (evo, SE(3) Umeyama alignment; origin
-alignment for the degenerate corridor), RPE per metre, final drift (origin-aligned), the drift over the
+alignment for the degenerate corridors), RPE per metre, final drift (origin-aligned), the drift over the
 first 10 s of motion and the worst over any 10 s, CPU ms per scan (process time around the per-scan
 call), the real-time factor (data duration / CPU time of the whole run) and, for ours, the quality
 flags. Then one "ratio" object per scenario and seed: our ATE and CPU against the best peer and against
@@ -38,8 +38,12 @@ SCENARIOS = {  # our name → umi3d.sim scenario
     "door": "cabinet_door",
     "corridor": "corridor",
     "wrist": "wrist_aggressive",
+    # Not in the default list: the corridor walked with a 2 s stop every ~4 m (the capture protocol the
+    # LIO README recommends for degenerate scenes).
+    "corridor_paused": "corridor_paused",
 }
-DEGENERATE = {"corridor"}
+DEFAULT_SCENARIOS = ("room", "white_wall", "curtain", "door", "corridor", "wrist")  # issue 6's six
+DEGENERATE = {"corridor", "corridor_paused"}
 METHODS = ("lio", "kiss_icp", "small_gicp")
 SCAN_NS = 100_000_000
 
@@ -315,7 +319,8 @@ def worst_rows(scenario: str, per_seed: list[dict]) -> list[dict]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--duration", type=float, default=60.0, help="seconds of each scenario")
-    ap.add_argument("--scenarios", default=",".join(SCENARIOS), help=f"comma list of {', '.join(SCENARIOS)}")
+    known = ", ".join(SCENARIOS)
+    ap.add_argument("--scenarios", default=",".join(DEFAULT_SCENARIOS), help=f"comma list of {known}")
     ap.add_argument("--methods", default=",".join(METHODS), help=f"comma list of {', '.join(METHODS)}")
     ap.add_argument("--seeds", default="0,1,2", help="comma list of sim seeds; the worst case is reported")
     ap.add_argument("--cache", type=Path, default=Path(tempfile.gettempdir()) / "umi3d_bench_cache")

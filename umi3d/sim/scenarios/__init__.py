@@ -23,6 +23,7 @@ SCENARIOS: dict[str, ScenarioInfo] = {
         ScenarioInfo("checkerboard", targets.CHECKERBOARD_DESCRIPTION, targets.build_checkerboard, False),
         ScenarioInfo("lidar_camera_board", targets.BOARD_DESCRIPTION, targets.build_board, False),
         ScenarioInfo("corridor", corridor.DESCRIPTION, corridor.build, False),
+        ScenarioInfo("corridor_paused", corridor.PAUSED_DESCRIPTION, corridor.build_paused, False),
         ScenarioInfo("wrist_aggressive", wrist_aggressive.DESCRIPTION, wrist_aggressive.build, False),
     )
 }

@@ -13,7 +13,9 @@ from umi3d.sim.scene.shapes import Rect
 from umi3d.sim.scene.textures import Solid
 
 DESCRIPTION = "200 m straight corridor, 2 m wide, bare walls: walk along it (degenerate for LiDAR)"
+PAUSED_DESCRIPTION = "the corridor walked with a 2 s stop every two strides (~4 m), both ways"
 LENGTH_M, HALF_WIDTH_M, HEIGHT_M = 200.0, 1.0, 2.5
+STRIDES_PER_DEMO, PAUSE_EVERY_STRIDES, PAUSE_S = 6, 2, 2.0
 
 
 def corridor_scene() -> Scene:
@@ -29,6 +31,16 @@ def corridor_scene() -> Scene:
 
 
 def build(seed: int, duration_s: float, gripper_calibration: bool) -> ScenarioBuild:
+    return _build(seed, duration_s, pauses=False)
+
+
+def build_paused(seed: int, duration_s: float, gripper_calibration: bool) -> ScenarioBuild:
+    """The same walk with a stop every few metres: along the axis only the IMU holds the pose, and each
+    stop (a zero-velocity update) resets the velocity error it integrates (services/lio/README.md)."""
+    return _build(seed, duration_s, pauses=True)
+
+
+def _build(seed: int, duration_s: float, pauses: bool) -> ScenarioBuild:
     rng = np.random.default_rng(seed)
     rig = Rig()
 
@@ -41,13 +53,20 @@ def build(seed: int, duration_s: float, gripper_calibration: bool) -> ScenarioBu
     script = Script(rng, rig.T_imu_camera, walking(x[0]), width0_m=0.05)
 
     def demo(s: Script, i: int) -> None:
-        for _ in range(6):  # strides that blend into a continuous walk
+        for k in range(STRIDES_PER_DEMO):  # strides that blend into a continuous walk
+            if pauses and k and k % PAUSE_EVERY_STRIDES == 0:
+                s.hold(PAUSE_S)
             x[0] += rng.uniform(1.6, 2.2)
             s.move(walking(x[0]), speed_mps=rng.uniform(0.75, 0.9), overlap_s=0.6, min_s=3.0)
 
     def reset(s: Script, i: int) -> None:
-        x[0] = -6.0 + rng.uniform(-1, 1)
-        s.move(walking(x[0]), speed_mps=0.9, min_s=4.0)
+        start, target = x[0], -6.0 + rng.uniform(-1, 1)
+        legs = int(np.ceil(abs(target - start) / (PAUSE_EVERY_STRIDES * 1.9))) if pauses else 1
+        for k in range(1, legs + 1):
+            if k > 1:
+                s.hold(PAUSE_S)
+            x[0] = target if k == legs else start + (target - start) * k / legs
+            s.move(walking(x[0]), speed_mps=0.9, min_s=4.0 / legs)
 
     fill_session(script, duration_s, demo, reset)
     return ScenarioBuild(corridor_scene(), script.build(), rig, {"corridor_axis": np.array([1.0, 0.0, 0.0])})
