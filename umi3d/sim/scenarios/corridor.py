@@ -16,6 +16,7 @@ DESCRIPTION = "200 m straight corridor, 2 m wide, bare walls: walk along it (deg
 PAUSED_DESCRIPTION = "the corridor walked with a 2 s stop every two strides (~4 m), both ways"
 LENGTH_M, HALF_WIDTH_M, HEIGHT_M = 200.0, 1.0, 2.5
 STRIDES_PER_DEMO, PAUSE_EVERY_STRIDES, PAUSE_S = 6, 2, 2.0
+STRIDE_M = (1.6, 2.2)  # a stride's length, drawn uniformly
 
 
 def corridor_scene() -> Scene:
@@ -56,12 +57,14 @@ def _build(seed: int, duration_s: float, pauses: bool) -> ScenarioBuild:
         for k in range(STRIDES_PER_DEMO):  # strides that blend into a continuous walk
             if pauses and k and k % PAUSE_EVERY_STRIDES == 0:
                 s.hold(PAUSE_S)
-            x[0] += rng.uniform(1.6, 2.2)
+            x[0] += rng.uniform(*STRIDE_M)
             s.move(walking(x[0]), speed_mps=rng.uniform(0.75, 0.9), overlap_s=0.6, min_s=3.0)
 
     def reset(s: Script, i: int) -> None:
         start, target = x[0], -6.0 + rng.uniform(-1, 1)
-        legs = int(np.ceil(abs(target - start) / (PAUSE_EVERY_STRIDES * 1.9))) if pauses else 1
+        # Walking back, the same stops: one every PAUSE_EVERY_STRIDES mean strides.
+        leg_m = PAUSE_EVERY_STRIDES * np.mean(STRIDE_M)
+        legs = int(np.ceil(abs(target - start) / leg_m)) if pauses else 1
         for k in range(1, legs + 1):
             if k > 1:
                 s.hold(PAUSE_S)
