@@ -54,6 +54,9 @@ def run(node: Node[LioConfig]) -> None:
                 node.log.warning("behind by %.0f ms: skipped %d scan(s) to catch up", out.lag_ms, out.skipped)
             q = out.estimate.quality
             health.set("matched_points", q.matched_points)
+            # Seconds walked along a direction the LiDAR cannot see since it last saw it or the rig last
+            # rested: in a corridor, stop for a moment every few metres (services/lio/README.md).
+            health.set("unobserved_walk_s", live.lio.unobserved.walked_s(out.estimate.stamp_ns))
             for flag in q.flags:
                 health.stream(f"flag_{flag}").observe()
             for frame, pose in out.poses.items():

@@ -13,7 +13,8 @@
     <gripper stream>_mm            Scalars (and _confidence)
     <imu stream>/gyro|acc          Scalars
     sync/...                       host offset, drift (Scalars) and lock-state changes (TextLog)
-    health/<node>                  TextDocument table of the node's streams; health/<node>/<stream>/rate_hz
+    health/<node>                  TextDocument table of the node's streams and values; Scalars at
+                                   health/<node>/<stream>/rate_hz and health/<node>/value/<name>
     recorder/events                TextLog of episode starts and stops
 
 Time is the rig clock (`rig_time` timeline) from `header.stamp_ns`.
@@ -231,7 +232,11 @@ class RigView:
             rows.append(f"| {name} | {s.rate_hz:.1f} | {s.count} | {s.dropped} | {age} |")
             self.rec.log(f"health/{msg.node}/{name}/rate_hz", rr.Scalars(s.rate_hz))
             self.rec.log(f"health/{msg.node}/{name}/dropped", rr.Scalars(float(s.dropped)))
+        for name, value in sorted(msg.values.items()):
+            self.rec.log(f"health/{msg.node}/value/{name}", rr.Scalars(value))
         extra = []
+        if msg.values:
+            extra.append(" · ".join(f"{name} {value:.3g}" for name, value in sorted(msg.values.items())))
         if msg.rejected:
             extra.append(f"rejected: {json.dumps(msg.rejected)}")
         if msg.last_error:

@@ -47,13 +47,18 @@ class UnobservedDirections:
             return 0.0
         return self._done_var + self._stretch_var(stamp_ns)
 
+    def walked_s(self, stamp_ns: int) -> float:
+        """τ: how long the current stretch of motion has gone on at stamp_ns, since the LiDAR last saw
+        the direction or the rig last rested (0 while every direction is observed). The live service
+        reports it: the operator's cue to stop for a moment."""
+        if self._since_ns is None:
+            return 0.0
+        return max(stamp_ns - self._since_ns, 0) * 1e-9
+
     def velocity_covariance(self, stamp_ns: int) -> np.ndarray:
         """The dead-reckoning velocity covariance (3×3 world, m²/s²) the current stretch of motion has
         built along the unobserved directions by stamp_ns: (σ_a τ)² along each."""
-        if self._since_ns is None:
-            return np.zeros((3, 3))
-        tau = max(stamp_ns - self._since_ns, 0) * 1e-9
-        return (self.acc_std * tau) ** 2 * (self._weak @ self._weak.T)
+        return (self.acc_std * self.walked_s(stamp_ns)) ** 2 * (self._weak @ self._weak.T)
 
     def reported(self, P: np.ndarray, stamp_ns: int) -> np.ndarray:
         """P with the dead-reckoning variance added along the unobserved directions (a copy)."""
@@ -65,6 +70,5 @@ class UnobservedDirections:
         return out
 
     def _stretch_var(self, stamp_ns: int) -> float:
-        assert self._since_ns is not None
-        tau = max(stamp_ns - self._since_ns, 0) * 1e-9
+        tau = self.walked_s(stamp_ns)
         return (0.5 * self.acc_std * tau * tau) ** 2

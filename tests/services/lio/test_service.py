@@ -90,6 +90,7 @@ def test_service_publishes_poses_at_scan_end_stamps(service):
     assert maps and maps[-1].header.frame_id == "world"
     assert any(h.rejected.get("empty_scan") for h in healths)
     assert "lag_ms" in healths[-1].values
+    assert healths[-1].values["unobserved_walk_s"] == 0.0  # a room: every direction observed
     # Poses at any stamp through the queryable: a published stamp gives the published pose, a stamp
     # between two scans a pose between them, the future a clear "not yet"; bad requests are refused.
     key = keys.command(RIG, "lio", "pose_at")

@@ -39,5 +39,6 @@ def test_velocity_covariance_is_that_of_the_current_stretch_only():
     assert np.isclose(V[0, 0], (0.01 * 20) ** 2) and np.count_nonzero(V) == 1  # σ_v = 0.2 m/s
     u.update(20 * S, AXIS, still=True)  # a rest resets the velocity error (not the position's)
     assert np.isclose(u.velocity_covariance(22 * S)[0, 0], (0.01 * 2) ** 2)
+    assert u.walked_s(22 * S) == 2.0
     u.update(23 * S, np.zeros((3, 0)), still=False)
-    assert not np.any(u.velocity_covariance(30 * S))
+    assert not np.any(u.velocity_covariance(30 * S)) and u.walked_s(30 * S) == 0.0

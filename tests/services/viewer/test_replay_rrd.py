@@ -86,6 +86,7 @@ def test_replay_writes_the_expected_entities(tmp_path: Path) -> None:
         "/sync/status": "TextLog:text",
         "/health/lio": "TextDocument:text",
         "/health/lio/cloud/rate_hz": "Scalars:scalars",
+        "/health/lio/value/lag_ms": "Scalars:scalars",
         "/recorder/events": "TextLog:text",
     }
     missing = {e: c for e, c in expect.items() if c not in got.get(e, {})}
