@@ -64,11 +64,14 @@ def run_episode(
         lio = Lio(params, frames["lidar"], use_imu=use_imu)
         pending: deque[Scan] = deque()
         scan_t, qualities, image_ns = [], [], []
+        longest_walk_s = 0.0  # dead reckoning along a direction the LiDAR cannot see, since the last rest
         counts = {"scans": 0, "imu": 0, "images": 0, "scans_unprocessed": 0}
 
         def step(scan: Scan) -> None:
+            nonlocal longest_walk_s
             est = lio.step(scan)
             scan_t.append(est.stamp_ns), qualities.append(est.quality)
+            longest_walk_s = max(longest_walk_s, lio.unobserved.walked_s(est.stamp_ns))
 
         try:
             for stream, sid, codec_name, message in ep.raw_messages(wanted):
@@ -125,6 +128,9 @@ def run_episode(
         "camera_rows": len(t_cam),
         "camera_rows_lost": int(lost.sum()),
         "zupt_drift_ramps": len(lio.drift.ramps) if params.remove_zupt_drift else 0,
+        # The longest walk along an unobserved direction without a rest: its drift grows with this
+        # (services/lio/README.md, "Capturing in a degenerate scene").
+        "longest_unobserved_walk_s": round(longest_walk_s, 2),
         "imu_init": None
         if init is None
         else {

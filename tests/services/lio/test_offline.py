@@ -33,6 +33,7 @@ def test_episode_outputs_are_correct_and_deterministic(episode, tmp_path):
     ):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
     assert s1["counts"]["scans"] == 30 and s1["counts"]["scans_unprocessed"] == 0
+    assert s1["longest_unobserved_walk_s"] == 0.0  # a room: the LiDAR sees every direction
     assert abs(s1["imu_init"]["mean_acc_norm_m_s2"] - 9.81) < 0.05
     # The LiDAR trajectory follows the truth (origin-aligned).
     t, T = read_tum(tmp_path / "a" / "trajectory.tum")
@@ -55,6 +56,15 @@ def test_episode_outputs_are_correct_and_deterministic(episode, tmp_path):
     assert len(t_tcp) == 60 - first_ok and t_tcp[-1] == int(round(stamp * 1e6)) * 1000
     T_cam_tcp = so3.inv_T(RIG.T_lidar_camera.matrix()) @ RIG.T_lidar_tcp.matrix()
     np.testing.assert_allclose(T_tcp[-1], T_cam @ T_cam_tcp, atol=1e-6)
+
+
+def test_a_corridor_episode_reports_how_long_it_walked_unobserved(tmp_path):
+    motion = Motion(static_s=1.0, walk_m_s=0.6)
+    seq = make_sequence(duration_s=3.5, points=3000, scene="corridor", motion=motion, seed=4)
+    summary = run_episode(write_episode(seq, tmp_path / "corridor.mcap"), tmp_path / "out", LioParams())
+    assert summary["flags"].get("degenerate", 0) >= 20
+    # The walk after the 1 s static start, without a rest: the last 2.5 s of the episode.
+    assert 2.0 <= summary["longest_unobserved_walk_s"] <= 2.6
 
 
 def test_session_runs_in_parallel_and_survives_a_bad_episode(episode, tmp_path, capsys):
