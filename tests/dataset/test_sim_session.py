@@ -23,6 +23,8 @@ def test_simulated_session_meets_the_acceptance_bounds(tmp_path):
     assert umi3d(["package", str(session), "-o", str(out), "--jobs", "2", "--quiet"]) == 0
     summary = json.loads((tmp_path / "d.summary.json").read_text())
     assert summary["totals"]["kept"] == 1 and summary["gripper_note"].startswith("from 1 gripper-calibration")
+    task = [r for r in summary["episodes"] if r["kind"] == "task"]
+    assert task[0]["lio_longest_unobserved_walk_s"] == 0.0  # from the LIO run: a room, nothing unobserved
     errors = score_session(session, out, tmp_path / "d.zarr.zip.work")
     assert errors["frames"] >= 30
     assert errors["pos_cm_max"] < TARGETS["pos_cm"] and errors["rot_deg_max"] < TARGETS["rot_deg"]

@@ -266,6 +266,7 @@ def _summary(session, output, reports, arrays, failures, gripper, gripper_note, 
                 "pose_ok_rate": round(d["pose_ok_frames"] / max(d["frames"], 1), 4),
                 "long_gap_frames": d["long_gap_frames"],
                 "lio_flags": r.get("lio_flags", {}),
+                "lio_longest_unobserved_walk_s": r.get("lio_longest_unobserved_walk_s"),
                 "why": "; ".join(d["reasons"]) or "all frames usable",
             }
         else:

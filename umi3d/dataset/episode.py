@@ -151,7 +151,11 @@ def process_episode(
         report["lio_reused"] = poses.reused
         lio_summary = poses.folder / "summary.json"
         if lio_summary.exists():  # the LIO's per-scan flag counts (degenerate, few_points, ...)
-            report["lio_flags"] = json.loads(lio_summary.read_text()).get("flags", {})
+            lio = json.loads(lio_summary.read_text())
+            report["lio_flags"] = lio.get("flags", {})
+            # How long the rig walked without a rest along a direction the LiDAR cannot see: the drift
+            # there grows with it (None from an LIO run older than the field).
+            report["lio_longest_unobserved_walk_s"] = lio.get("longest_unobserved_walk_s")
         report["decision"] = decision.model_dump(mode="json")
     np.savez(tmp / "arrays.npz", **arrays)
     (tmp / "report.json").write_text(json.dumps(report, indent=2, sort_keys=True) + "\n")
