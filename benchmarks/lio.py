@@ -90,14 +90,13 @@ def scans(data) -> list[tuple[int, np.ndarray, np.ndarray]]:  # type: ignore[no-
 
 
 # ---- methods (each in its own process) -------------------------------------------------------------
-def run_lio(data) -> dict:  # type: ignore[no-untyped-def]
+def lio_steps(data, lio):  # type: ignore[no-untyped-def]
+    """Feed our `lio` the cached data in arrival order; yield (estimate, CPU s of its step) per scan."""
     from schemas import Header, PointCloud
-    from services.lio.core import Lio, LioParams, Scan
-    from umi3d.geometry import so3
+    from services.lio.core import Scan
 
-    lio = Lio(LioParams(), so3.inv_T(data["T_lidar_imu"]))
     imu_t, gyro, acc = data["imu_t"], data["gyro"], data["acc"]
-    j, stamps, poses, cpu, flags = 0, [], [], [], {}
+    j = 0
     for k, (stamp, xyz, off) in enumerate(scans(data)):
         cloud = PointCloud.from_arrays(Header(stamp_ns=stamp, seq=k), xyz, off, period_ns=SCAN_NS)
         scan = Scan.from_cloud(cloud)
@@ -106,7 +105,21 @@ def run_lio(data) -> dict:  # type: ignore[no-untyped-def]
             j += 1
         t = time.process_time()
         est = lio.step(scan)
-        cpu.append(time.process_time() - t)
+        yield est, time.process_time() - t
+
+
+def new_lio(data):  # type: ignore[no-untyped-def]
+    from services.lio.core import Lio, LioParams
+    from umi3d.geometry import so3
+
+    return Lio(LioParams(), so3.inv_T(data["T_lidar_imu"]))
+
+
+def run_lio(data) -> dict:  # type: ignore[no-untyped-def]
+    lio = new_lio(data)
+    stamps, poses, cpu, flags = [], [], [], {}
+    for est, cpu_s in lio_steps(data, lio):
+        cpu.append(cpu_s)
         for f in est.quality.flags + (["zupt"] if lio.still else []):
             flags[f] = flags.get(f, 0) + 1
         if est.state is not None:

@@ -37,23 +37,9 @@ import lio as lio_bench  # noqa: E402  (benchmarks/lio.py: cached sim data, scan
 
 def run(data) -> tuple[list, object]:  # type: ignore[no-untyped-def]
     """Our LIO over the cached data; (per-scan (stamp, state, still), the Lio for its trajectory)."""
-    from schemas import Header, PointCloud
-    from services.lio.core import Lio, LioParams, Scan
-    from umi3d.geometry import so3
-
-    lio = Lio(LioParams(), so3.inv_T(data["T_lidar_imu"]))
-    imu_t, gyro, acc = data["imu_t"], data["gyro"], data["acc"]
-    j, states = 0, []
-    for k, (stamp, xyz, off) in enumerate(lio_bench.scans(data)):
-        cloud = PointCloud.from_arrays(Header(stamp_ns=stamp, seq=k), xyz, off, period_ns=lio_bench.SCAN_NS)
-        scan = Scan.from_cloud(cloud)
-        while j < len(imu_t) and imu_t[j] <= scan.end_ns + 5_000_000:
-            lio.add_imu(int(imu_t[j]), gyro[j], acc[j])
-            j += 1
-        est = lio.step(scan)
-        if est.state is not None:
-            states.append((est.stamp_ns, est.state, lio.still))
-    return states, lio
+    lio = lio_bench.new_lio(data)
+    states = [(est.stamp_ns, est.state, lio.still) for est, _ in lio_bench.lio_steps(data, lio)]
+    return [s for s in states if s[1] is not None], lio
 
 
 def rests(still: np.ndarray) -> list[tuple[int, int]]:
